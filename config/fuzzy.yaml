@@ -1,0 +1,75 @@
+# Fuzzy kinematic compensator, paper Sec. 3.1 and Table 1.
+#
+# Inputs (eq. 12, with the erratum of NOTES.md: the rotation uses the robot heading θ):
+#   x_e =  cos θ (x_d - x) + sin θ (y_d - y),  y_e = -sin θ (x_d - x) + cos θ (y_d - y)
+#   de = hypot(x_e, y_e) [m], vartheta_e = atan2(y_e, x_e) [rad],
+#   theta_e = θ_d - θ wrapped to (-π, π] [rad].
+# Outputs: Δv [m/s] and Δw [rad/s]; u_c = u_d + Δu (eq. 61).
+#
+# Schema
+#   inputs.<variable>.<set>: 3 numbers [a, b, c] are a triangle (0 at a and c, 1 at b);
+#     4 numbers [a, b, c, d] a trapezoid (0 at a, 1 on [b, c], 0 at d). Use -.inf/.inf
+#     for a shoulder that stays at 1 to the end of the axis. a <= b <= c (<= d).
+#     The sets of each variable must cover its whole domain: de in [0, inf),
+#     vartheta_e and theta_e in [-π, π].
+#   outputs.dv / outputs.dw: singleton consequents, set name -> value.
+#   rules: Table 1. `columns` lists the de sets left to right; then one block per
+#     theta_e set, one row per vartheta_e set, and in each row one "Δv Δw" cell per
+#     column. Every (theta_e, vartheta_e, de) combination needs exactly one cell.
+#   and_operator: product or min (the t-norm of the antecedents). Defuzzification is
+#     the centre of gravity, which for singletons is the weighted mean.
+#
+# The paper's Fig. 5 (the ranges) is lost: the ranges below are this project's choice,
+# made so that the paper's scenarios converge (README, "Results"). They were chosen by
+# a grid search on fig9_a and fig9_b at 200 Hz: "de is large" (PB, where Δw = 0 by
+# rule R5) starts beyond the 5 m initial offsets, and Δv up to 1 m/s lets the robot
+# catch up with a reference that cruises at 0.5 m/s.
+enabled: true
+and_operator: product
+inputs:
+  de:
+    ZE: [-.inf, -.inf, 0.0, 0.2]
+    PS: [0.0, 0.2, 5.0]
+    PM: [0.2, 5.0, 20.0]
+    PB: [5.0, 20.0, .inf, .inf]
+  vartheta_e:
+    NB: [-.inf, -.inf, -1.6, -0.8]
+    NM: [-1.6, -0.8, -0.3]
+    NS: [-0.8, -0.3, 0.0]
+    ZE: [-0.3, 0.0, 0.3]
+    PS: [0.0, 0.3, 0.8]
+    PM: [0.3, 0.8, 1.6]
+    PB: [0.8, 1.6, .inf, .inf]
+  theta_e:
+    N: [-.inf, -.inf, -0.5, 0.0]
+    Z: [-0.5, 0.0, 0.5]
+    P: [0.0, 0.5, .inf, .inf]
+outputs:
+  dv: {ZE: 0.0, PS: 0.2, PM: 0.5, PB: 1.0}
+  dw: {NB: -2.0, NM: -1.0, NS: -0.5, ZE: 0.0, PS: 0.5, PM: 1.0, PB: 2.0}
+rules:
+  columns: [ZE, PS, PM, PB]
+  P:
+    PB: [ZE PB, ZE PM, ZE PS, ZE ZE]
+    PM: [ZE PB, ZE PM, ZE PS, PS ZE]
+    PS: [ZE PM, PS PS, PS ZE, PM ZE]
+    ZE: [ZE PM, PS ZE, PM ZE, PB ZE]
+    NS: [ZE PM, PS NS, PS ZE, PM ZE]
+    NM: [ZE PS, ZE NM, ZE NS, PS ZE]
+    NB: [ZE PS, ZE NM, ZE NS, ZE ZE]
+  Z:
+    PB: [ZE ZE, ZE PM, ZE PS, ZE ZE]
+    PM: [ZE ZE, PS PM, PS PS, PM ZE]
+    PS: [ZE ZE, PS PS, PM ZE, PB ZE]
+    ZE: [ZE ZE, PS ZE, PM ZE, PB ZE]
+    NS: [ZE ZE, PS NS, PM ZE, PB ZE]
+    NM: [ZE ZE, PS NM, PS NS, PM ZE]
+    NB: [ZE ZE, ZE NM, ZE NS, ZE ZE]
+  N:
+    PB: [ZE NS, ZE PM, ZE PS, ZE ZE]
+    PM: [ZE NS, ZE PM, ZE PS, PS ZE]
+    PS: [ZE NM, PS PS, PS ZE, PM ZE]
+    ZE: [ZE NM, PS ZE, PM ZE, PB ZE]
+    NS: [ZE NM, PS NS, PS ZE, PM ZE]
+    NM: [ZE NB, ZE NM, ZE NS, PS ZE]
+    NB: [ZE NB, ZE NM, ZE NS, ZE ZE]

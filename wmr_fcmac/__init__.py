@@ -1,0 +1,1 @@
+"""The adaptive fuzzy-CMAC dynamic controller (paper Sec. 3.2)."""

@@ -1,0 +1,349 @@
+"""Adaptive fuzzy-CMAC (FCMAC) computed-torque controller, paper Sec. 3.2.
+
+Two subsystems, i = 1 for y1 = φ1 (left wheel) and i = 2 for y2 = θ (heading). The
+reference y_c,i = y_d,i + η_i is the planned privileged coordinate plus η, the integral
+of the kinematic compensation (u_c − u_d), with η(0) = y(0) − y_d(0) so that the loop
+starts without a jump. With e_i = (y_c,i − y_i, ẏ_c,i − ẏ_i) and s_i = e_iᵀP_i b:
+
+    τ = (Ḡ + Ĝ)⁻¹ [−f̄ − f̂ + ÿ_d + Λᵀe + u_r]                       (eq. 24)
+    f̂_i = Φ(s) · w_f,i,   ẇ_f,i = −(γ_f,i s_i Φ + σ_f,i w_f,i)      (eqs. 17, 33)
+    u_r,i = Ê_i sgn(s_i) or Ê_i sat_B(s_i),  Ê̇_i = γ_e,i|s_i| − σ_e,i Ê_i  (eqs. 32, 35, 77)
+
+Φ are the 12 normalized receptive fields of eqs. 13-19. The adaptive laws are
+integrated with explicit Euler over the control period. With adaptation and the
+robust term off, this is the nominal computed-torque law of Cases I-II.
+
+``Fcmac`` validates and precomputes once (P from ``solve_continuous_lyapunov``);
+``Fcmac.step(state, obs, ref, cmd, dt) -> (tau, state, diag)`` is a pure function of
+its arguments. Pure Python, numpy and scipy; no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_continuous_lyapunov
+
+from wmr_sim.dynamics import RobotModel
+from wmr_tracking import checks
+
+ROBUST_TERMS = ("none", "sgn", "sat")
+FCMAC_INPUTS = ("measured", "reference")
+N_LAYERS = 3
+N_BLOCKS = 2
+N_FIELDS = N_LAYERS * N_BLOCKS * N_BLOCKS
+
+
+def _layers(name: str, value: object, positive: bool) -> tuple[tuple[float, float], ...]:
+    if isinstance(value, str) or not isinstance(value, list | tuple) or len(value) != N_LAYERS:
+        raise ValueError(f"{name} must be {N_LAYERS} layers of {N_BLOCKS} numbers, got {value!r}")
+    rows = []
+    for m, row in enumerate(value):
+        pair = checks.vector(f"{name}[{m}]", row, N_BLOCKS)
+        if positive:
+            for j, v in enumerate(pair):
+                checks.positive(f"{name}[{m}][{j}]", v)
+        rows.append((pair[0], pair[1]))
+    return tuple(rows)
+
+
+def _pair(name: str, value: object, nonneg: bool = True) -> tuple[float, float]:
+    out = checks.vector(name, value, 2)
+    if nonneg:
+        for i, v in enumerate(out):
+            checks.nonnegative(f"{name}[{i}]", v)
+    return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class FcmacConfig:
+    """Gains, receptive fields and adaptation options of ``config/fcmac.yaml``."""
+
+    gains: tuple[tuple[float, float], tuple[float, float]]
+    q: tuple[float, float]
+    inputs: str
+    means_s1: tuple[tuple[float, float], ...]
+    means_s2: tuple[tuple[float, float], ...]
+    widths_s1: tuple[tuple[float, float], ...]
+    widths_s2: tuple[tuple[float, float], ...]
+    adapt_f: bool
+    gamma_f: tuple[float, float]
+    sigma_f: tuple[float, float]
+    adapt_g: bool
+    gamma_g: tuple[float, float]
+    sigma_g: tuple[float, float]
+    g_guard: float
+    robust: str
+    gamma_e: tuple[float, float]
+    sigma_e: tuple[float, float]
+    sat_boundary: float
+    initial_weight: float
+    initial_E: tuple[float, float]
+    torque_limit: float
+
+    def __post_init__(self) -> None:
+        gains = self.gains
+        if isinstance(gains, str) or not isinstance(gains, list | tuple) or len(gains) != 2:
+            raise ValueError(f"gains must be two rows (λ1, λ2), got {gains!r}")
+        rows = []
+        for i, row in enumerate(gains):
+            pair = checks.vector(f"gains[{i}]", row, 2)
+            for j, v in enumerate(pair):
+                checks.positive(f"gains[{i}][{j}]", v)
+            rows.append((pair[0], pair[1]))
+        set_ = object.__setattr__
+        set_(self, "gains", (rows[0], rows[1]))
+        q = _pair("q", self.q)
+        for i, v in enumerate(q):
+            checks.positive(f"q[{i}]", v)
+        set_(self, "q", q)
+        checks.one_of("inputs", self.inputs, FCMAC_INPUTS)
+        for name in ("means_s1", "means_s2"):
+            set_(self, name, _layers(name, getattr(self, name), positive=False))
+        for name in ("widths_s1", "widths_s2"):
+            set_(self, name, _layers(name, getattr(self, name), positive=True))
+        for name in ("adapt_f", "adapt_g"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("gamma_f", "sigma_f", "gamma_g", "sigma_g", "gamma_e", "sigma_e"):
+            set_(self, name, _pair(name, getattr(self, name)))
+        checks.in_range("g_guard", self.g_guard, 0.0, 0.99)
+        checks.one_of("robust", self.robust, ROBUST_TERMS)
+        checks.positive("sat_boundary", self.sat_boundary)
+        checks.finite("initial_weight", self.initial_weight)
+        set_(self, "initial_E", _pair("initial_E", self.initial_E))
+        checks.positive("torque_limit", self.torque_limit)
+
+
+class PlanPoint(NamedTuple):
+    """The planned reference at one instant: arc length s [m], θ_d [rad], v_d [m/s],
+    ω_d [rad/s] and their time derivatives v̇_d [m/s²], ω̇_d [rad/s²]."""
+
+    s: float
+    theta: float
+    v: float
+    omega: float
+    dv: float
+    domega: float
+
+
+class Observation(NamedTuple):
+    """The robot's privileged state x = (φ1, φ̇1, θ, θ̇) [rad, rad/s] (eq. 62)."""
+
+    phi1: float
+    dphi1: float
+    theta: float
+    dtheta: float
+
+
+class FcmacState(NamedTuple):
+    """Everything the controller carries from one step to the next.
+
+    ``w_f`` are the two f̂ weight vectors (12 each); ``w_g`` the four Ĝ weight vectors
+    (row-major ĝ_11, ĝ_12, ĝ_21, ĝ_22), empty when Ĝ is not adapted; ``E`` the robust
+    bounds Ê; ``eta`` the compensation integral η [rad]; ``started`` is False until
+    the first step has set η(0).
+    """
+
+    w_f: tuple[tuple[float, ...], tuple[float, ...]]
+    w_g: tuple[tuple[float, ...], ...]
+    E: tuple[float, float]
+    eta: tuple[float, float]
+    started: bool
+
+
+class StepInfo(NamedTuple):
+    """Diagnostics of one step: errors e [rad, rad/s], s = eᵀPb, f̂, Ê, u_r, ‖w‖."""
+
+    e_phi: float
+    de_phi: float
+    e_theta: float
+    de_theta: float
+    s1: float
+    s2: float
+    fhat1: float
+    fhat2: float
+    E1: float
+    E2: float
+    ur1: float
+    ur2: float
+    w_norm: float
+    saturated: bool
+
+
+def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:
+    """P solving AᵀP + PA = −qI for A = [[0, 1], [−λ1, −λ2]] (eqs. 58-59)."""
+    A = np.array([[0.0, 1.0], [-gains[0], -gains[1]]])
+    P: NDArray[np.float64] = solve_continuous_lyapunov(A.T, -q * np.eye(2))
+    return P
+
+
+def receptive_fields(
+    s1: float, s2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
+) -> list[float]:
+    """The 12 normalized fields Φ (eqs. 14-18), ordered (layer, block of s1, block of s2).
+
+    ``layers[m]`` = ((m1, 1/σ1², m2, 1/σ2²) for s1, (same) for s2).
+    """
+    exp = math.exp
+    raw: list[float] = []
+    for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
+        a1 = exp(-(s1 - ma) * (s1 - ma) * ia)
+        a2 = exp(-(s1 - mb) * (s1 - mb) * ib)
+        b1 = exp(-(s2 - mc) * (s2 - mc) * ic)
+        b2 = exp(-(s2 - md) * (s2 - md) * id_)
+        raw += (a1 * b1, a1 * b2, a2 * b1, a2 * b2)
+    total = sum(raw)
+    if total <= 0.0:
+        return [1.0 / N_FIELDS] * N_FIELDS
+    inv = 1.0 / total
+    return [r * inv for r in raw]
+
+
+class Fcmac:
+    """The controller for one robot model: constants computed once, then ``step``."""
+
+    def __init__(self, config: FcmacConfig, model: RobotModel) -> None:
+        self.config = config
+        self.model = model
+        self.P = (lyapunov_p(config.gains[0], config.q[0]), lyapunov_p(config.gains[1], config.q[1]))
+        self._pb = tuple((float(P[0, 1]), float(P[1, 1])) for P in self.P)
+        self._layers = tuple(
+            (
+                (m1[0], 1.0 / w1[0] ** 2, m1[1], 1.0 / w1[1] ** 2),
+                (m2[0], 1.0 / w2[0] ** 2, m2[1], 1.0 / w2[1] ** 2),
+            )
+            for m1, m2, w1, w2 in zip(
+                config.means_s1, config.means_s2, config.widths_s1, config.widths_s2, strict=True
+            )
+        )
+        G = model.G
+        self._G = (float(G[0, 0]), float(G[0, 1]), float(G[1, 0]), float(G[1, 1]))
+        sigma_min = float(np.linalg.svd(G, compute_uv=False)[-1])
+        self.g_weight_bound = config.g_guard * sigma_min / 2.0
+        self._a = model.config.a
+        self._b = model.config.b
+
+    def initial_state(self) -> FcmacState:
+        """Weights at ``initial_weight``, Ê at ``initial_E``, η not yet set."""
+        w0 = (self.config.initial_weight,) * N_FIELDS
+        w_g = ((0.0,) * N_FIELDS,) * 4 if self.config.adapt_g else ()
+        return FcmacState((w0, w0), w_g, self.config.initial_E, (0.0, 0.0), False)
+
+    def privileged(self, v: float, omega: float) -> tuple[float, float]:
+        """(φ̇1, θ̇) [rad/s] from (v [m/s], ω [rad/s]): φ̇1 = (v − bω)/a, θ̇ = ω (eq. 7)."""
+        return (v - self._b * omega) / self._a, omega
+
+    def step(
+        self,
+        state: FcmacState,
+        obs: Observation,
+        ref: PlanPoint,
+        cmd: tuple[float, float],
+        dt: float,
+    ) -> tuple[tuple[float, float], FcmacState, StepInfo]:
+        """One control step: torques (τ1 left, τ2 right) [N m], the next state, diagnostics.
+
+        ``cmd`` is the compensated reference (v_c [m/s], w_c [rad/s]) of the kinematic
+        level; ``dt`` [s] is the time to the next step, over which the adaptive laws
+        are integrated.
+        """
+        cfg = self.config
+        a = self._a
+        b = self._b
+        phi1, dphi1, theta, dtheta = obs
+        # planned privileged reference and its analytic acceleration
+        phi1_d = (ref.s - b * ref.theta) / a
+        dphi1_d = (ref.v - b * ref.omega) / a
+        ddphi1_d = (ref.dv - b * ref.domega) / a
+        dphi1_c = (cmd[0] - b * cmd[1]) / a
+        dtheta_c = cmd[1]
+        if state.started:
+            eta1, eta2 = state.eta
+        else:
+            eta1, eta2 = phi1 - phi1_d, theta - ref.theta
+        e1 = phi1_d + eta1 - phi1
+        de1 = dphi1_c - dphi1
+        e2 = ref.theta + eta2 - theta
+        de2 = dtheta_c - dtheta
+        (pb11, pb12), (pb21, pb22) = self._pb
+        s1 = pb11 * e1 + pb12 * de1
+        s2 = pb21 * e2 + pb22 * de2
+
+        if cfg.inputs == "measured":
+            phi = receptive_fields(dphi1, dtheta, self._layers)
+        else:
+            phi = receptive_fields(dphi1_c, dtheta_c, self._layers)
+        w_f1, w_f2 = state.w_f
+        fhat1 = sum(p * w for p, w in zip(phi, w_f1, strict=True))
+        fhat2 = sum(p * w for p, w in zip(phi, w_f2, strict=True))
+
+        E1, E2 = state.E
+        if cfg.robust == "sgn":
+            ur1 = E1 * ((s1 > 0.0) - (s1 < 0.0))
+            ur2 = E2 * ((s2 > 0.0) - (s2 < 0.0))
+        elif cfg.robust == "sat":
+            B = cfg.sat_boundary
+            ur1 = E1 * (max(-1.0, min(1.0, s1 / B)))
+            ur2 = E2 * (max(-1.0, min(1.0, s2 / B)))
+        else:
+            ur1 = ur2 = 0.0
+
+        f1, f2 = self.model.f(dphi1, dtheta)
+        (l11, l12), (l21, l22) = cfg.gains
+        r1 = -f1 - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
+        r2 = -f2 - fhat2 + ref.domega + l21 * e2 + l22 * de2 + ur2
+
+        g11, g12, g21, g22 = self._G
+        w_g = state.w_g
+        if w_g:
+            g11 += sum(p * w for p, w in zip(phi, w_g[0], strict=True))
+            g12 += sum(p * w for p, w in zip(phi, w_g[1], strict=True))
+            g21 += sum(p * w for p, w in zip(phi, w_g[2], strict=True))
+            g22 += sum(p * w for p, w in zip(phi, w_g[3], strict=True))
+        det = g11 * g22 - g12 * g21
+        tau1 = (g22 * r1 - g12 * r2) / det
+        tau2 = (g11 * r2 - g21 * r1) / det
+        limit = cfg.torque_limit
+        saturated = abs(tau1) > limit or abs(tau2) > limit
+        if saturated:
+            tau1 = max(-limit, min(limit, tau1))
+            tau2 = max(-limit, min(limit, tau2))
+
+        # adaptive laws, explicit Euler over dt
+        if cfg.adapt_f:
+            k1 = -dt * cfg.gamma_f[0] * s1
+            k2 = -dt * cfg.gamma_f[1] * s2
+            d1 = 1.0 - dt * cfg.sigma_f[0]
+            d2 = 1.0 - dt * cfg.sigma_f[1]
+            w_f1 = tuple([d1 * w + k1 * p for w, p in zip(w_f1, phi, strict=True)])
+            w_f2 = tuple([d2 * w + k2 * p for w, p in zip(w_f2, phi, strict=True)])
+        if w_g:
+            bound = self.g_weight_bound
+            new_g = []
+            for idx, (w_row, s_i, tau_j) in enumerate(
+                ((w_g[0], s1, tau1), (w_g[1], s1, tau2), (w_g[2], s2, tau1), (w_g[3], s2, tau2))
+            ):
+                i = idx // 2
+                k = -dt * cfg.gamma_g[i] * s_i * tau_j
+                d = 1.0 - dt * cfg.sigma_g[i]
+                new_g.append(
+                    tuple([max(-bound, min(bound, d * w + k * p)) for w, p in zip(w_row, phi, strict=True)])
+                )
+            w_g = tuple(new_g)
+        if cfg.robust != "none":
+            E1 += dt * (cfg.gamma_e[0] * abs(s1) - cfg.sigma_e[0] * E1)
+            E2 += dt * (cfg.gamma_e[1] * abs(s2) - cfg.sigma_e[1] * E2)
+        eta1 += dt * (dphi1_c - dphi1_d)
+        eta2 += dt * (dtheta_c - ref.omega)
+
+        new_state = FcmacState((w_f1, w_f2), w_g, (E1, E2), (eta1, eta2), True)
+        w_norm = math.sqrt(sum(w * w for w in w_f1) + sum(w * w for w in w_f2))
+        info = StepInfo(
+            e1, de1, e2, de2, s1, s2, fhat1, fhat2, E1, E2, ur1, ur2, w_norm, saturated
+        )
+        return (tau1, tau2), new_state, info

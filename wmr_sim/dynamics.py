@@ -1,0 +1,314 @@
+"""Robot model and plant integration, paper Sec. 2 (eq. 7) and Sec. 4 (eqs. 48-55).
+
+Generalized coordinates: Q_r = (x, y) the midpoint of the wheels, heading θ, wheel
+angles φ1 (left) and φ2 (right). The privileged coordinates are y = (φ1, θ):
+
+    M ÿ + C(ẏ) ẏ = B τ,   M = [[μb I2, I1], [I2, μb I2]],
+    C = diag(m_p a ρr θ̇, −m_p a ρr θ̇),   B = [[0, 2μb], [1, 1]],   μb = b / a,
+
+so ÿ = f(ẏ) + G τ with f = −M⁻¹Cẏ (eq. 54) and G = M⁻¹B (eq. 55), plus the
+uncertainty Δf and disturbance d of Cases II-V. Kinematics (eq. 7):
+v = a φ̇1 + b θ̇, ẋ = v cos θ, ẏ = v sin θ, and φ̇2 = φ̇1 + 2 μb θ̇.
+
+The right-hand side is a plain function in the style of python-control's
+``updfcn(t, x, u, params)``; ``rk4_step`` integrates one fixed step with the torque and
+the acceleration offset held. Pure Python and numpy; no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wmr_tracking import checks
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Physical parameters [m, kg, kg m²] of ``config/robot.yaml``; ``I_p=None`` -> plate."""
+
+    a: float
+    b: float
+    rho_r: float
+    length: float
+    width: float
+    m_p: float
+    m_w: float
+    m_w_rim: float
+    I_p: float | None
+
+    def __post_init__(self) -> None:
+        for name in ("a", "b", "rho_r", "length", "width", "m_p", "m_w", "m_w_rim"):
+            object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
+        if self.I_p is not None:
+            object.__setattr__(self, "I_p", checks.positive("I_p", self.I_p))
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """Derived constants of the dynamics, validated once (M must be invertible).
+
+    Build it with ``RobotModel.from_config``. ``G`` is 2×2 (the non-zero rows 2 and 4
+    of the paper's 4×2 G); ``c = m_p a ρr``.
+    """
+
+    config: RobotConfig
+    mu_b: float
+    I_w: float
+    I_p: float
+    I1: float
+    I2: float
+    c: float
+    M: NDArray[np.float64] = field(repr=False)
+    M_inv: NDArray[np.float64] = field(repr=False)
+    B: NDArray[np.float64] = field(repr=False)
+    G: NDArray[np.float64] = field(repr=False)
+
+    @classmethod
+    def from_config(cls, config: RobotConfig) -> RobotModel:
+        """Compute I_w, I1, I2 (eq. 49), M, B (eq. 53), M⁻¹ and G = M⁻¹B."""
+        a, b = config.a, config.b
+        mu_b = b / a
+        I_w = 0.5 * config.m_w_rim * a * a
+        I_p = (
+            config.I_p
+            if config.I_p is not None
+            else config.m_p * (config.length**2 + config.width**2) / 12.0
+        )
+        I1 = (
+            config.m_p * (config.rho_r**2 + b * b)
+            + I_p
+            + 4.0 * config.m_w * b * b
+            + 2.0 * I_w
+            + 8.0 * mu_b * mu_b * I_w
+        )
+        I2 = config.m_p * a * a + 2.0 * config.m_w * a * a + 4.0 * I_w
+        M = np.array([[mu_b * I2, I1], [I2, mu_b * I2]])
+        det = float(np.linalg.det(M))
+        scale = max(abs(mu_b * mu_b * I2 * I2), abs(I1 * I2))
+        if abs(det) <= 1e-9 * scale:
+            raise ValueError(
+                f"the mass matrix M is singular (I1 = {I1:.6g} equals μb² I2 = "
+                f"{mu_b * mu_b * I2:.6g}); change a, b, the masses or I_p"
+            )
+        M_inv = np.linalg.inv(M)
+        B = np.array([[0.0, 2.0 * mu_b], [1.0, 1.0]])
+        return cls(
+            config=config,
+            mu_b=mu_b,
+            I_w=I_w,
+            I_p=I_p,
+            I1=I1,
+            I2=I2,
+            c=config.m_p * a * config.rho_r,
+            M=M,
+            M_inv=M_inv,
+            B=B,
+            G=M_inv @ B,
+        )
+
+    def f(self, dphi1: float, dtheta: float) -> tuple[float, float]:
+        """Drift accelerations (φ̈1, θ̈) [rad/s²] = −M⁻¹ C ẏ, eq. 54 rows 2 and 4."""
+        Mi = self.M_inv
+        c1 = self.c * dtheta * dphi1
+        c2 = -self.c * dtheta * dtheta
+        return (
+            -(float(Mi[0, 0]) * c1 + float(Mi[0, 1]) * c2),
+            -(float(Mi[1, 0]) * c1 + float(Mi[1, 1]) * c2),
+        )
+
+
+class PlantState(NamedTuple):
+    """Full simulation state at time ``t`` [s]: pose of Q_r, wheel angles, privileged rates."""
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    phi1: float
+    phi2: float
+    dphi1: float
+    dtheta: float
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Plant options of ``config/sim.yaml``: rate, integrator, start, Δf and d(t)."""
+
+    control_rate: float
+    substeps: int
+    initial_pose: tuple[float, float, float]
+    delta_f: tuple[float, float]
+    disturbance_amplitude: float
+    disturbance_seed: int
+
+    def __post_init__(self) -> None:
+        checks.in_range("control_rate", self.control_rate, 1.0, 100_000.0)
+        checks.integer("substeps", self.substeps, 1, 1000)
+        object.__setattr__(self, "initial_pose", checks.vector("initial_pose", self.initial_pose, 3))
+        object.__setattr__(self, "delta_f", checks.vector("delta_f", self.delta_f, 2))
+        checks.nonnegative("disturbance_amplitude", self.disturbance_amplitude)
+        checks.integer("disturbance_seed", self.disturbance_seed, 0)
+
+    @property
+    def period_ns(self) -> int:
+        """The control period in integer nanoseconds (the clock's unit)."""
+        return round(1e9 / self.control_rate)
+
+    def initial_state(self) -> PlantState:
+        """The plant at t = 0: at ``initial_pose``, wheels at 0 rad, at rest."""
+        x, y, theta = self.initial_pose
+        return PlantState(0.0, x, y, theta, 0.0, 0.0, 0.0, 0.0)
+
+
+class DisturbanceStream:
+    """d(t) = amplitude · U(0, 1)², one pair per control step k, from a seeded PCG64.
+
+    ``at(k)`` is a pure function of (seed, amplitude, k): draws are made in chunks in
+    order, so any access pattern returns the same sequence as one big draw.
+    """
+
+    CHUNK = 4096
+
+    def __init__(self, amplitude: float, seed: int) -> None:
+        self.amplitude = checks.nonnegative("disturbance_amplitude", amplitude)
+        self.seed = checks.integer("disturbance_seed", seed, 0)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._rng = np.random.Generator(np.random.PCG64(self.seed))
+        self._start = 0
+        self._rows: list[tuple[float, float]] = []
+
+    def block(self, count: int) -> NDArray[np.float64]:
+        """The first ``count`` pairs, shape (count, 2) [rad/s²], without disturbing ``at``."""
+        rng = np.random.Generator(np.random.PCG64(self.seed))
+        chunks = -(-count // self.CHUNK)
+        draws = np.concatenate([rng.random((self.CHUNK, 2)) for _ in range(chunks)] or [np.empty((0, 2))])
+        return self.amplitude * draws[:count]
+
+    def at(self, k: int) -> tuple[float, float]:
+        """The disturbance pair (d1, d2) of control step ``k`` [rad/s²]."""
+        if self.amplitude == 0.0:
+            return 0.0, 0.0
+        if k < self._start:
+            self._reset()
+        while k >= self._start + len(self._rows):
+            self._start += len(self._rows)
+            chunk = self.amplitude * self._rng.random((self.CHUNK, 2))
+            self._rows = [(float(r[0]), float(r[1])) for r in chunk]
+        return self._rows[k - self._start]
+
+
+def plant_rhs(
+    t: float,
+    state: tuple[float, ...],
+    u: tuple[float, float],
+    params: tuple[RobotModel, tuple[float, float]],
+) -> tuple[float, float, float, float, float, float, float]:
+    """Time derivative of (x, y, θ, φ1, φ2, φ̇1, θ̇) under torques u = (τ1, τ2) [N m].
+
+    ``params`` is (model, (o1, o2)) where o = Δf + d is the acceleration offset
+    [rad/s²] added to the φ̈1 and θ̈ rows (eqs. 69, 73). ``t`` is unused (autonomous).
+    """
+    model, (o1, o2) = params
+    _, _, theta, _, _, dphi1, dtheta = state
+    G = model.G
+    cfg = model.config
+    f1, f2 = model.f(dphi1, dtheta)
+    v = cfg.a * dphi1 + cfg.b * dtheta
+    return (
+        v * math.cos(theta),
+        v * math.sin(theta),
+        dtheta,
+        dphi1,
+        dphi1 + 2.0 * model.mu_b * dtheta,
+        f1 + float(G[0, 0]) * u[0] + float(G[0, 1]) * u[1] + o1,
+        f2 + float(G[1, 0]) * u[0] + float(G[1, 1]) * u[1] + o2,
+    )
+
+
+class Integrator:
+    """Fixed-step RK4 of ``plant_rhs``, with the model's constants unpacked once."""
+
+    def __init__(self, model: RobotModel, dt: float, substeps: int = 1) -> None:
+        self.model = model
+        self.dt = checks.positive("dt", dt)
+        self.substeps = checks.integer("substeps", substeps, 1)
+        Mi = model.M_inv
+        G = model.G
+        self._k = (
+            model.config.a,
+            model.config.b,
+            2.0 * model.mu_b,
+            -float(Mi[0, 0]) * model.c,
+            float(Mi[0, 1]) * model.c,
+            -float(Mi[1, 0]) * model.c,
+            float(Mi[1, 1]) * model.c,
+            float(G[0, 0]),
+            float(G[0, 1]),
+            float(G[1, 0]),
+            float(G[1, 1]),
+        )
+
+    def step(
+        self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
+    ) -> PlantState:
+        """Advance ``state`` by dt with torque ``tau`` [N m] and ``offset`` = Δf + d held."""
+        a, b, two_mu, m11, m12, m21, m22, g11, g12, g21, g22 = self._k
+        u1 = g11 * tau[0] + g12 * tau[1] + offset[0]
+        u2 = g21 * tau[0] + g22 * tau[1] + offset[1]
+        h = self.dt / self.substeps
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        _, x, y, th, p1, p2, w1, w2 = state
+        cos = math.cos
+        sin = math.sin
+        for _ in range(self.substeps):
+            # stage 1
+            v = a * w1 + b * w2
+            k1x, k1y = v * cos(th), v * sin(th)
+            k1t, k1p, k1q = w2, w1, w1 + two_mu * w2
+            k1a = w2 * (m11 * w1 + m12 * w2) + u1
+            k1b = w2 * (m21 * w1 + m22 * w2) + u2
+            # stage 2
+            th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
+            v = a * a1 + b * a2
+            k2x, k2y = v * cos(th_s), v * sin(th_s)
+            k2t, k2p, k2q = a2, a1, a1 + two_mu * a2
+            k2a = a2 * (m11 * a1 + m12 * a2) + u1
+            k2b = a2 * (m21 * a1 + m22 * a2) + u2
+            # stage 3
+            th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
+            v = a * a1 + b * a2
+            k3x, k3y = v * cos(th_s), v * sin(th_s)
+            k3t, k3p, k3q = a2, a1, a1 + two_mu * a2
+            k3a = a2 * (m11 * a1 + m12 * a2) + u1
+            k3b = a2 * (m21 * a1 + m22 * a2) + u2
+            # stage 4
+            th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
+            v = a * a1 + b * a2
+            k4x, k4y = v * cos(th_s), v * sin(th_s)
+            k4t, k4p, k4q = a2, a1, a1 + two_mu * a2
+            k4a = a2 * (m11 * a1 + m12 * a2) + u1
+            k4b = a2 * (m21 * a1 + m22 * a2) + u2
+            x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+            y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
+            th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)
+            p1 += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
+            p2 += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
+            w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
+            w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
+        return PlantState(state.t + self.dt, x, y, th, p1, p2, w1, w2)
+
+
+def wheel_centres(
+    x: NDArray[np.float64], y: NDArray[np.float64], theta: NDArray[np.float64], b: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Left and right wheel centres (x1, y1, x2, y2) [m] from Q_r and θ (eq. 1)."""
+    s, c = np.sin(theta), np.cos(theta)
+    return x - b * s, y + b * c, x + b * s, y - b * c

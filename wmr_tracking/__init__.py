@@ -1,0 +1,1 @@
+"""Composition of the four cores: scenarios, the headless runner, launchers and bag tools."""

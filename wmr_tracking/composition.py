@@ -1,0 +1,109 @@
+"""A scenario: the five component configs, composed from config/ plus a scenario file.
+
+A scenario file names only what differs from the defaults::
+
+    name: fig9_a
+    description: Fig. 9, ...
+    paper: {figures: "9", claim: converges}
+    t_end: null            # [s]; null runs to the end of the plan
+    sim: {initial_pose: [-7.5, 0.0, 1.1071487177940904]}
+    fcmac: {robust: sat}
+
+Each of ``robot``, ``sim``, ``planner``, ``fuzzy`` and ``fcmac`` is merged onto
+``config/<name>.yaml`` and validated by that component's dataclass. The nodes and the
+headless runner read scenarios through this one function.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wmr_fcmac.controller import FcmacConfig
+from wmr_fuzzy.compensator import FuzzyConfig
+from wmr_planner.spline import PlannerConfig
+from wmr_sim.dynamics import RobotConfig, SimConfig
+from wmr_tracking import checks
+from wmr_tracking.config import config_dir, load_component, load_yaml
+
+COMPONENTS: Mapping[str, type] = {
+    "robot": RobotConfig,
+    "sim": SimConfig,
+    "planner": PlannerConfig,
+    "fuzzy": FuzzyConfig,
+    "fcmac": FcmacConfig,
+}
+SCENARIO_KEYS = ("name", "description", "paper", "t_end", *COMPONENTS)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment: its name, optional end time [s] and the validated configs."""
+
+    name: str
+    description: str
+    paper: Mapping[str, Any]
+    t_end: float | None
+    robot: RobotConfig
+    sim: SimConfig
+    planner: PlannerConfig
+    fuzzy: FuzzyConfig
+    fcmac: FcmacConfig
+    source: str
+
+
+def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Path:
+    """A scenario file by path, or by name in ``<config_dir>/scenarios``."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    stem = path.name.removesuffix(".yaml")
+    candidate = config_dir() / "scenarios" / f"{stem}.yaml"
+    if candidate.is_file():
+        return candidate
+    known = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
+    raise FileNotFoundError(f"no scenario {str(name_or_path)!r}; known scenarios: {known}")
+
+
+def load_scenario(
+    name_or_path: str | os.PathLike[str] | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Scenario:
+    """Compose a scenario; ``None`` gives the defaults alone (scenario name "defaults").
+
+    ``overrides`` (per component) are applied after the scenario file's own.
+    """
+    if name_or_path is None:
+        data: dict[str, Any] = {"name": "defaults"}
+        source = "defaults"
+    else:
+        path = resolve_scenario(name_or_path)
+        data = load_yaml(path)
+        source = str(path)
+    unknown = sorted(set(data) - set(SCENARIO_KEYS))
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {unknown}; known: {list(SCENARIO_KEYS)}")
+    configs: dict[str, Any] = {}
+    for key, cls in COMPONENTS.items():
+        own = data.get(key) or {}
+        if not isinstance(own, Mapping):
+            raise ValueError(f"{source}: {key} must be a mapping of overrides, got {own!r}")
+        extra = (overrides or {}).get(key) or {}
+        configs[key] = load_component(cls, key, {**own, **extra})
+    t_end = data.get("t_end")
+    if t_end is not None:
+        t_end = checks.positive("t_end", t_end)
+    paper = data.get("paper") or {}
+    if not isinstance(paper, Mapping):
+        raise ValueError(f"{source}: paper must be a mapping, got {paper!r}")
+    return Scenario(
+        name=str(data.get("name") or Path(source).stem),
+        description=str(data.get("description") or ""),
+        paper=dict(paper),
+        t_end=t_end,
+        source=source,
+        **configs,
+    )

@@ -1,0 +1,93 @@
+"""Locate and load the YAML files in ``config/``: the single source of defaults.
+
+Every component has one frozen dataclass config that validates itself. This module
+only finds the files, merges a scenario's overrides onto the defaults, and rejects
+keys the dataclass does not know. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+PACKAGE = "wmr_tracking"
+ENV_CONFIG_DIR = "WMR_TRACKING_CONFIG_DIR"
+
+T = TypeVar("T")
+
+
+def config_dir() -> Path:
+    """Return the directory holding ``robot.yaml``, ``fuzzy.yaml`` and the others.
+
+    Search order: ``$WMR_TRACKING_CONFIG_DIR``; ``config/`` beside the source tree (a
+    checkout, an editable or a colcon symlink install); ``share/wmr_tracking/config``
+    under each prefix of ``AMENT_PREFIX_PATH`` and under ``sys.prefix``.
+    """
+    candidates: list[Path] = []
+    if env := os.environ.get(ENV_CONFIG_DIR):
+        candidates.append(Path(env))
+    candidates.append(Path(__file__).resolve().parent.parent / "config")
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(sys.prefix)
+    candidates.extend(Path(p) / "share" / PACKAGE / "config" for p in prefixes)
+    for candidate in candidates:
+        if (candidate / "robot.yaml").is_file():
+            return candidate
+    tried = ", ".join(str(c) for c in candidates)
+    raise FileNotFoundError(f"no {PACKAGE} config directory found; tried {tried}")
+
+
+def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a YAML mapping; an empty file is an empty mapping."""
+    file = Path(path)
+    with file.open(encoding="utf-8") as stream:
+        data = yaml.safe_load(stream)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{file}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def build(cls: type[T], mapping: Mapping[str, Any], source: str) -> T:
+    """Construct the dataclass ``cls`` from ``mapping``, naming ``source`` on error."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    unknown = sorted(set(mapping) - set(names))
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {unknown} for {cls.__name__}; known: {names}")
+    missing = [n for n in names if n not in mapping]
+    if missing:
+        raise ValueError(f"{source}: missing key(s) {missing} for {cls.__name__}")
+    try:
+        return cls(**mapping)
+    except ValueError as err:
+        raise ValueError(f"{source}: {err}") from err
+
+
+def merged(defaults: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Return ``defaults`` updated with ``overrides``, one level deep per key."""
+    out = dict(defaults)
+    for key, value in (overrides or {}).items():
+        base = out.get(key)
+        if isinstance(base, Mapping) and isinstance(value, Mapping):
+            out[key] = {**base, **value}
+        else:
+            out[key] = value
+    return out
+
+
+def load_component(
+    cls: type[T], name: str, overrides: Mapping[str, Any] | None = None, directory: Path | None = None
+) -> T:
+    """Load ``<config_dir>/<name>.yaml`` as ``cls``, with ``overrides`` applied on top."""
+    path = (directory or config_dir()) / f"{name}.yaml"
+    source = str(path) if not overrides else f"{path} + overrides"
+    return build(cls, merged(load_yaml(path), overrides), source)

@@ -1,0 +1,40 @@
+"""Conversions shared by the nodes and the headless runner, so both compute alike.
+
+Stamps are integer nanoseconds; seconds are ``ns / 1e9``. Planar headings travel as
+yaw-only quaternions. Pure Python and numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+NS_PER_S = 1_000_000_000
+
+
+def ns_to_s(ns: int) -> float:
+    """Seconds from integer nanoseconds."""
+    return ns / 1e9
+
+
+def s_to_ns(seconds: float) -> int:
+    """Integer nanoseconds, rounded to nearest, from seconds."""
+    return round(seconds * 1e9)
+
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw`` [rad] about z."""
+    half = 0.5 * yaw
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] in (-π, π] of a quaternion (ZYX convention, REP-103)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_roundtrip(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Yaw after a trip through a quaternion message field, exactly as a subscriber sees it."""
+    return np.array([quaternion_to_yaw(*yaw_to_quaternion(float(v))) for v in yaw])

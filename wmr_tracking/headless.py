@@ -1,0 +1,179 @@
+"""The whole control loop without ROS: planner -> fuzzy -> FCMAC -> plant, in lockstep.
+
+It runs the same cores in the same order as the node graph: at each control step k
+the plant's state at t_k is observed, the fuzzy compensator turns the reference and
+the pose into u_c, the FCMAC turns u_c into torques, and the plant integrates them to
+t_{k+1}. The reference is rebuilt from the samples the planner node would publish, so
+the graph and this loop see the same numbers.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wmr_fcmac.controller import Fcmac, Observation, PlanPoint
+from wmr_fuzzy.compensator import FuzzyCompensator
+from wmr_planner.reference import Reference
+from wmr_planner.spline import PlannerConfig
+from wmr_planner.timing import plan, sample
+from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel
+from wmr_tracking.composition import Scenario
+from wmr_tracking.convert import s_to_ns, yaw_roundtrip
+from wmr_tracking.series import TrackingSeries
+
+Progress = Callable[[int, int], None]
+
+POSE_FIELDS = ("t", "x", "y", "theta", "phi1", "phi2", "dphi1", "dtheta")
+STEP_FIELDS = (
+    "tau1", "tau2", "v_c", "w_c", "dv", "dw", "x_e", "y_e", "theta_e",
+    "e_phi", "de_phi", "e_theta", "de_theta", "fhat1", "fhat2", "E1", "E2", "ur1", "ur2",
+    "saturated",
+)  # fmt: skip
+REF_FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
+
+
+@dataclass(frozen=True)
+class PublishedPlan:
+    """The timed poses as the planner node publishes them: stamps [ns] and poses."""
+
+    t_ns: NDArray[np.int64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    theta: NDArray[np.float64]
+
+    def reference(self) -> Reference:
+        """The reference every consumer rebuilds from these samples."""
+        return Reference.from_samples(self.t_ns / 1e9, self.x, self.y, self.theta)
+
+
+def published_plan(config: PlannerConfig) -> PublishedPlan:
+    """Plan, sample every ``sample_period`` and pass θ through a quaternion, as the node does."""
+    samples = sample(plan(config), config.sample_period)
+    t_ns = np.array([s_to_ns(float(t)) for t in samples.t], dtype=np.int64)
+    return PublishedPlan(t_ns, samples.x.copy(), samples.y.copy(), yaw_roundtrip(samples.theta))
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """A run's time series: ``pose`` at t_0..t_N, ``step`` and ``ref`` at t_0..t_{N-1}."""
+
+    scenario: Scenario
+    steps: int
+    period_ns: int
+    wall_s: float
+    pose: dict[str, NDArray[np.float64]]
+    step: dict[str, NDArray[np.float64]]
+    ref: dict[str, NDArray[np.float64]]
+    plan: PublishedPlan
+
+    def series(self) -> TrackingSeries:
+        """The run as a ``TrackingSeries`` on the control steps t_0..t_{N-1}."""
+        pose = {k: v[:-1] for k, v in self.pose.items()}
+        step = self.step
+        ref = self.ref
+        return TrackingSeries(
+            name=self.scenario.name,
+            a=self.scenario.robot.a,
+            b=self.scenario.robot.b,
+            t=pose["t"],
+            x=pose["x"],
+            y=pose["y"],
+            theta=pose["theta"],
+            phi1=pose["phi1"],
+            dphi1=pose["dphi1"],
+            dtheta=pose["dtheta"],
+            x_d=ref["x"],
+            y_d=ref["y"],
+            theta_d=ref["theta"],
+            v_d=ref["v"],
+            w_d=ref["omega"],
+            v_c=step["v_c"],
+            w_c=step["w_c"],
+            tau1=step["tau1"],
+            tau2=step["tau2"],
+            fhat1=step["fhat1"],
+            fhat2=step["fhat2"],
+            E1=step["E1"],
+            E2=step["E2"],
+        )
+
+
+def run(scenario: Scenario, t_end: float | None = None, progress: Progress | None = None) -> RunLog:
+    """Run ``scenario`` to ``t_end`` [s] (default: the scenario's, else the plan's end)."""
+    model = RobotModel.from_config(scenario.robot)
+    published = published_plan(scenario.planner)
+    reference = published.reference()
+    period_ns = scenario.sim.period_ns
+    end = t_end if t_end is not None else scenario.t_end
+    if end is None:
+        end = reference.t1
+    steps = max(1, round(end * 1e9 / period_ns))
+    dt = period_ns / 1e9
+    t_grid = (np.arange(steps + 1, dtype=np.int64) * period_ns) / 1e9
+    ref = reference.evaluate(t_grid[:-1])
+    ref_cols = {name: getattr(ref, name) for name in REF_FIELDS}
+    rx, ry, rth, rv, rw, rdv, rdw, rs = (ref_cols[n].tolist() for n in REF_FIELDS)
+
+    sim_cfg = scenario.sim
+    offsets = np.broadcast_to(np.asarray(sim_cfg.delta_f), (steps, 2)).copy()
+    if sim_cfg.disturbance_amplitude > 0.0:
+        offsets += DisturbanceStream(sim_cfg.disturbance_amplitude, sim_cfg.disturbance_seed).block(
+            steps
+        )
+    offset_rows = [(float(a), float(b)) for a, b in offsets]
+
+    fuzzy = FuzzyCompensator(scenario.fuzzy)
+    controller = Fcmac(scenario.fcmac, model)
+    integrator = Integrator(model, dt, sim_cfg.substeps)
+    cstate = controller.initial_state()
+    plant: PlantState = sim_cfg.initial_state()
+    poses = [plant]
+    rows = []
+    compensate = fuzzy.compensate
+    control = controller.step
+    integrate = integrator.step
+    every = max(1, steps // 100)
+    wall0 = time.perf_counter()
+    for k in range(steps):
+        v_c, w_c, err, dv, dw = compensate(
+            (plant.x, plant.y, plant.theta), (rx[k], ry[k], rth[k]), rv[k], rw[k]
+        )
+        tau, cstate, info = control(
+            cstate,
+            Observation(plant.phi1, plant.dphi1, plant.theta, plant.dtheta),
+            PlanPoint(rs[k], rth[k], rv[k], rw[k], rdv[k], rdw[k]),
+            (v_c, w_c),
+            dt,
+        )
+        plant = integrate(plant, tau, offset_rows[k])
+        poses.append(plant)
+        rows.append(
+            (
+                tau[0], tau[1], v_c, w_c, dv, dw, err.x_e, err.y_e, err.theta_e,
+                info.e_phi, info.de_phi, info.e_theta, info.de_theta, info.fhat1, info.fhat2,
+                info.E1, info.E2, info.ur1, info.ur2, info.saturated,
+            )
+        )  # fmt: skip
+        if progress is not None and k % every == 0:
+            progress(k, steps)
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(steps, steps)
+    pose_arr = np.array(poses, dtype=np.float64)
+    pose_arr[:, 0] = t_grid
+    step_arr = np.array(rows, dtype=np.float64)
+    return RunLog(
+        scenario=scenario,
+        steps=steps,
+        period_ns=period_ns,
+        wall_s=wall,
+        pose={name: pose_arr[:, i] for i, name in enumerate(POSE_FIELDS)},
+        step={name: step_arr[:, i] for i, name in enumerate(STEP_FIELDS)},
+        ref={"t": t_grid[:-1], **ref_cols},
+        plan=published,
+    )

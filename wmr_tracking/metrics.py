@@ -1,0 +1,81 @@
+"""Tracking metrics of a run, from its time series alone (headless log, or a bag).
+
+Position error: |(x, y) − (x_d, y_d)| of Q_r at the same instant [m]. Convergence: the
+error stays below ``CONVERGED_M`` from some time on. Lateral error: the cross-track
+component in the reference's frame, −sin θ_d (x − x_d) + cos θ_d (y − y_d) [m].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wmr_tracking.series import TrackingSeries
+
+CONVERGED_M = 0.05
+
+Array = NDArray[np.float64]
+
+
+def time_to_converge(t: Array, error: Array, threshold: float = CONVERGED_M) -> float | None:
+    """The first time after which ``error`` stays below ``threshold``, or None."""
+    above = np.flatnonzero(error >= threshold)
+    if above.size == 0:
+        return float(t[0])
+    last = int(above[-1])
+    if last == t.size - 1:
+        return None
+    return float(t[last + 1])
+
+
+def tracking_metrics(series: TrackingSeries) -> dict[str, Any]:
+    """The metrics of the README's table, from a run's series."""
+    t = series.t
+    dx = series.x - series.x_d
+    dy = series.y - series.y_d
+    error = np.hypot(dx, dy)
+    lateral = -np.sin(series.theta_d) * dx + np.cos(series.theta_d) * dy
+    t_conv = time_to_converge(t, error)
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])
+    after = t >= t_conv if t_conv is not None else np.zeros_like(t, dtype=bool)
+    duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    tau1, tau2 = series.tau1, series.tau2
+    chatter = float(np.abs(np.diff(tau1)).sum() + np.abs(np.diff(tau2)).sum())
+    return {
+        "converged": t_conv is not None,
+        "time_to_converge_s": t_conv,
+        "position_error_final_m": float(error[-1]),
+        "position_error_rms_m": float(np.sqrt(np.mean(error[half] ** 2))),
+        "position_error_max_m": float(error.max()),
+        "lateral_error_max_m": float(np.abs(lateral[after]).max()) if after.any() else None,
+        "velocity_error_rms": {
+            "dphi1_rad_s": float(np.sqrt(np.mean((series.dphi1_c - series.dphi1) ** 2))),
+            "dtheta_rad_s": float(np.sqrt(np.mean((series.w_c - series.dtheta) ** 2))),
+        },
+        "torque_peak_Nm": [float(np.abs(tau1).max()), float(np.abs(tau2).max())],
+        "torque_chatter_Nm_per_s": chatter / duration if duration > 0 else 0.0,
+        "fhat_final": [float(series.fhat1[-1]), float(series.fhat2[-1])],
+        "E_final": [float(series.E1[-1]), float(series.E2[-1])],
+    }
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """A plain-text table of one run's metrics, for the terminal."""
+
+    def fmt(value: Any) -> str:
+        if value is None:
+            return "—"
+        if isinstance(value, bool):
+            return "yes" if value else "no"
+        if isinstance(value, float):
+            return f"{value:.4g}"
+        if isinstance(value, list):
+            return ", ".join(fmt(v) for v in value)
+        if isinstance(value, dict):
+            return ", ".join(f"{k} {fmt(v)}" for k, v in value.items())
+        return str(value)
+
+    width = max(len(k) for k in results)
+    return "\n".join(f"{key:<{width}}  {fmt(value)}" for key, value in results.items())

@@ -1,0 +1,90 @@
+"""Command line: run one scenario headless and report its metrics.
+
+    python -m wmr_tracking.scenario SCENARIO.yaml [--json FILE] [--plots DIR]
+                                    [--t-end SECONDS] [--no-fuzzy]
+
+SCENARIO is a path or the name of a file in config/scenarios. Installed as the
+executable ``scenario`` (``ros2 run wmr_tracking scenario fig9_a``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from wmr_tracking.composition import load_scenario
+from wmr_tracking.headless import RunLog, run
+from wmr_tracking.metrics import format_table, tracking_metrics
+
+
+def run_metrics(log: RunLog) -> dict[str, Any]:
+    """The README's metrics for a headless run, with the run's identity first."""
+    return {
+        "scenario": log.scenario.name,
+        "fuzzy_compensator": log.scenario.fuzzy.enabled,
+        "control_rate_hz": log.scenario.sim.control_rate,
+        "t_end_s": log.steps * log.period_ns / 1e9,
+        "steps": log.steps,
+        "wall_s": log.wall_s,
+        "steps_per_s": log.steps / log.wall_s if log.wall_s > 0 else None,
+        **tracking_metrics(log.series()),
+        "saturated_steps": int(log.step["saturated"].sum()),
+    }
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        filled = int(30 * done / max(total, 1))
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {done}/{total}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(prog="scenario", description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", help="scenario file, or a name in config/scenarios")
+    parser.add_argument("--json", type=Path, help="write the metrics to this JSON file")
+    parser.add_argument("--plots", type=Path, help="write the paper's figures (PNG) here")
+    parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
+    parser.add_argument(
+        "--no-fuzzy", action="store_true", help="turn the fuzzy compensator off (dynamic level alone)"
+    )
+    args = parser.parse_args(argv)
+    if args.t_end is not None and not args.t_end > 0:
+        parser.error(f"--t-end must be > 0, got {args.t_end}")
+    overrides = {"fuzzy": {"enabled": False}} if args.no_fuzzy else None
+    try:
+        scenario = load_scenario(args.scenario, overrides)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"scenario: {err}", file=sys.stderr)
+        return 2
+    log = run(scenario, args.t_end, _ProgressBar(scenario.name))
+    results = run_metrics(log)
+    print(format_table(results))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"metrics written to {args.json}")
+    if args.plots:
+        from wmr_tracking.plots import write_run_figures
+
+        for path in write_run_figures(log, args.plots):
+            print(f"figure written to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
