@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -30,6 +31,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking import checks
+from wmr_tracking.fields import spec
 
 ROBUST_TERMS = ("none", "sgn", "sat")
 FCMAC_INPUTS = ("measured", "reference")
@@ -63,27 +65,39 @@ def _pair(name: str, value: object, nonneg: bool = True) -> tuple[float, float]:
 class FcmacConfig:
     """Gains, receptive fields and adaptation options of ``config/fcmac.yaml``."""
 
-    gains: tuple[tuple[float, float], tuple[float, float]]
-    q: tuple[float, float]
-    inputs: str
-    means_s1: tuple[tuple[float, float], ...]
-    means_s2: tuple[tuple[float, float], ...]
-    widths_s1: tuple[tuple[float, float], ...]
-    widths_s2: tuple[tuple[float, float], ...]
-    adapt_f: bool
-    gamma_f: tuple[float, float]
-    sigma_f: tuple[float, float]
-    adapt_g: bool
-    gamma_g: tuple[float, float]
-    sigma_g: tuple[float, float]
-    g_guard: float
-    robust: str
-    gamma_e: tuple[float, float]
-    sigma_e: tuple[float, float]
-    sat_boundary: float
-    initial_weight: float
-    initial_E: tuple[float, float]
-    torque_limit: float
+    gains: tuple[tuple[float, float], tuple[float, float]] = spec(
+        "Λ rows (λ1, λ2) for φ1 and θ, eq. 57 (flattened as a ROS parameter)", "1/s², 1/s"
+    )
+    q: tuple[float, float] = spec("Q_i = q_i I of the Lyapunov equation, eq. 58")
+    inputs: str = spec("FCMAC inputs: measured (φ̇1, θ̇) or reference (φ̇1_c, θ̇_c)")
+    means_s1: tuple[tuple[float, float], ...] = spec(
+        "receptive-field means for s1, 3 layers × 2 blocks, eq. 56", "rad/s", read_only=True
+    )
+    means_s2: tuple[tuple[float, float], ...] = spec(
+        "receptive-field means for s2, 3 layers × 2 blocks, eq. 56", "rad/s", read_only=True
+    )
+    widths_s1: tuple[tuple[float, float], ...] = spec(
+        "receptive-field widths σ for s1, eq. 13", "rad/s", read_only=True
+    )
+    widths_s2: tuple[tuple[float, float], ...] = spec(
+        "receptive-field widths σ for s2, eq. 13", "rad/s", read_only=True
+    )
+    adapt_f: bool = spec("adapt f̂ (eq. 33)")
+    gamma_f: tuple[float, float] = spec("γ_f per subsystem, eq. 33")
+    sigma_f: tuple[float, float] = spec("σ_f per subsystem (σ-modification), eq. 33", "1/s")
+    adapt_g: bool = spec("adapt Ĝ (eq. 34)", read_only=True)
+    gamma_g: tuple[float, float] = spec("γ_g per subsystem, eq. 34")
+    sigma_g: tuple[float, float] = spec("σ_g per subsystem, eq. 34", "1/s")
+    g_guard: float = spec(
+        "Ĝ weights stay within ±g_guard·σmin(Ḡ)/2 so Ḡ + Ĝ stays invertible", low=0.0, high=0.99
+    )
+    robust: str = spec("robust term: none, sgn (eq. 77) or sat (eqs. 32, 78)")
+    gamma_e: tuple[float, float] = spec("γ_e per subsystem, eq. 35")
+    sigma_e: tuple[float, float] = spec("σ_e per subsystem, eq. 35", "1/s")
+    sat_boundary: float = spec("boundary B of sat_B, eq. 32", low=1e-9, high=1e6)
+    initial_weight: float = spec("initial value of every f̂ weight", "rad/s²", read_only=True)
+    initial_E: tuple[float, float] = spec("initial Ê", read_only=True)
+    torque_limit: float = spec("|τ1|, |τ2| are clipped to this", "N m", low=1e-6, high=1e6)
 
     def __post_init__(self) -> None:
         gains = self.gains
@@ -157,7 +171,7 @@ class FcmacState(NamedTuple):
 
 
 class StepInfo(NamedTuple):
-    """Diagnostics of one step: errors e [rad, rad/s], s = eᵀPb, f̂, Ê, u_r, ‖w‖."""
+    """Diagnostics of one step: errors e [rad, rad/s], s = eᵀPb, f̂, Ê, u_r, saturation."""
 
     e_phi: float
     de_phi: float
@@ -171,8 +185,12 @@ class StepInfo(NamedTuple):
     E2: float
     ur1: float
     ur2: float
-    w_norm: float
     saturated: bool
+
+
+def weights_norm(state: FcmacState) -> float:
+    """Euclidean norm of all FCMAC weights (f̂ and Ĝ), for diagnostics."""
+    return math.sqrt(sum(w * w for row in (*state.w_f, *state.w_g) for w in row))
 
 
 def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:
@@ -210,7 +228,10 @@ class Fcmac:
     def __init__(self, config: FcmacConfig, model: RobotModel) -> None:
         self.config = config
         self.model = model
-        self.P = (lyapunov_p(config.gains[0], config.q[0]), lyapunov_p(config.gains[1], config.q[1]))
+        self.P = (
+            lyapunov_p(config.gains[0], config.q[0]),
+            lyapunov_p(config.gains[1], config.q[1]),
+        )
         self._pb = tuple((float(P[0, 1]), float(P[1, 1])) for P in self.P)
         self._layers = tuple(
             (
@@ -227,6 +248,48 @@ class Fcmac:
         self.g_weight_bound = config.g_guard * sigma_min / 2.0
         self._a = model.config.a
         self._b = model.config.b
+        Mi = model.M_inv
+        self._k = (
+            model.config.a,
+            model.config.b,
+            *self._pb[0],
+            *self._pb[1],
+            *config.gains[0],
+            *config.gains[1],
+            float(Mi[0, 0]) * model.c,
+            -float(Mi[0, 1]) * model.c,
+            float(Mi[1, 0]) * model.c,
+            -float(Mi[1, 1]) * model.c,
+            *self._G,
+            ROBUST_TERMS.index(config.robust),
+            1.0 / config.sat_boundary,
+            config.inputs == "measured",
+            config.adapt_f,
+            *config.gamma_f,
+            *config.sigma_f,
+            *config.gamma_e,
+            *config.sigma_e,
+            config.torque_limit,
+        )
+
+    def _adapt_g(
+        self,
+        w_g: tuple[tuple[float, ...], ...],
+        phi: list[float],
+        s: tuple[float, float],
+        tau: tuple[float, float],
+        dt: float,
+    ) -> tuple[tuple[float, ...], ...]:
+        """Euler step of eq. 34 for the four ĝ weight vectors, clipped by the guard."""
+        bound = self.g_weight_bound
+        cfg = self.config
+        rows = []
+        for idx, w_row in enumerate(w_g):
+            i, j = divmod(idx, 2)
+            k = -dt * cfg.gamma_g[i] * s[i] * tau[j]
+            d = 1.0 - dt * cfg.sigma_g[i]
+            rows.append(tuple([max(-bound, min(bound, d * w + k * p)) for w, p in zip(w_row, phi)]))  # noqa: B905
+        return tuple(rows)
 
     def initial_state(self) -> FcmacState:
         """Weights at ``initial_weight``, Ê at ``initial_E``, η not yet set."""
@@ -252,98 +315,80 @@ class Fcmac:
         level; ``dt`` [s] is the time to the next step, over which the adaptive laws
         are integrated.
         """
-        cfg = self.config
-        a = self._a
-        b = self._b
+        (a, b, pb11, pb12, pb21, pb22, l11, l12, l21, l22, m11, m12, m21, m22,
+         g11, g12, g21, g22, robust, inv_B, use_measured, adapt_f, gf1, gf2, sf1, sf2,
+         ge1, ge2, se1, se2, limit) = self._k  # fmt: skip
         phi1, dphi1, theta, dtheta = obs
+        s_d, theta_d, v_d, w_d, dv_d, dw_d = ref
         # planned privileged reference and its analytic acceleration
-        phi1_d = (ref.s - b * ref.theta) / a
-        dphi1_d = (ref.v - b * ref.omega) / a
-        ddphi1_d = (ref.dv - b * ref.domega) / a
+        phi1_d = (s_d - b * theta_d) / a
+        dphi1_d = (v_d - b * w_d) / a
+        ddphi1_d = (dv_d - b * dw_d) / a
         dphi1_c = (cmd[0] - b * cmd[1]) / a
         dtheta_c = cmd[1]
         if state.started:
             eta1, eta2 = state.eta
         else:
-            eta1, eta2 = phi1 - phi1_d, theta - ref.theta
+            eta1, eta2 = phi1 - phi1_d, theta - theta_d
         e1 = phi1_d + eta1 - phi1
         de1 = dphi1_c - dphi1
-        e2 = ref.theta + eta2 - theta
+        e2 = theta_d + eta2 - theta
         de2 = dtheta_c - dtheta
-        (pb11, pb12), (pb21, pb22) = self._pb
         s1 = pb11 * e1 + pb12 * de1
         s2 = pb21 * e2 + pb22 * de2
 
-        if cfg.inputs == "measured":
+        if use_measured:
             phi = receptive_fields(dphi1, dtheta, self._layers)
         else:
             phi = receptive_fields(dphi1_c, dtheta_c, self._layers)
         w_f1, w_f2 = state.w_f
-        fhat1 = sum(p * w for p, w in zip(phi, w_f1, strict=True))
-        fhat2 = sum(p * w for p, w in zip(phi, w_f2, strict=True))
+        fhat1 = sum(map(mul, phi, w_f1))
+        fhat2 = sum(map(mul, phi, w_f2))
 
         E1, E2 = state.E
-        if cfg.robust == "sgn":
+        if robust == 1:  # sgn
             ur1 = E1 * ((s1 > 0.0) - (s1 < 0.0))
             ur2 = E2 * ((s2 > 0.0) - (s2 < 0.0))
-        elif cfg.robust == "sat":
-            B = cfg.sat_boundary
-            ur1 = E1 * (max(-1.0, min(1.0, s1 / B)))
-            ur2 = E2 * (max(-1.0, min(1.0, s2 / B)))
+        elif robust == 2:  # sat_B
+            ur1 = E1 * max(-1.0, min(1.0, s1 * inv_B))
+            ur2 = E2 * max(-1.0, min(1.0, s2 * inv_B))
         else:
             ur1 = ur2 = 0.0
 
-        f1, f2 = self.model.f(dphi1, dtheta)
-        (l11, l12), (l21, l22) = cfg.gains
-        r1 = -f1 - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
-        r2 = -f2 - fhat2 + ref.domega + l21 * e2 + l22 * de2 + ur2
+        # −f̄ = M⁻¹ C ẏ, eq. 54
+        r1 = dtheta * (m11 * dphi1 + m12 * dtheta) - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
+        r2 = dtheta * (m21 * dphi1 + m22 * dtheta) - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
 
-        g11, g12, g21, g22 = self._G
         w_g = state.w_g
         if w_g:
-            g11 += sum(p * w for p, w in zip(phi, w_g[0], strict=True))
-            g12 += sum(p * w for p, w in zip(phi, w_g[1], strict=True))
-            g21 += sum(p * w for p, w in zip(phi, w_g[2], strict=True))
-            g22 += sum(p * w for p, w in zip(phi, w_g[3], strict=True))
+            g11 += sum(map(mul, phi, w_g[0]))
+            g12 += sum(map(mul, phi, w_g[1]))
+            g21 += sum(map(mul, phi, w_g[2]))
+            g22 += sum(map(mul, phi, w_g[3]))
         det = g11 * g22 - g12 * g21
         tau1 = (g22 * r1 - g12 * r2) / det
         tau2 = (g11 * r2 - g21 * r1) / det
-        limit = cfg.torque_limit
         saturated = abs(tau1) > limit or abs(tau2) > limit
         if saturated:
             tau1 = max(-limit, min(limit, tau1))
             tau2 = max(-limit, min(limit, tau2))
 
         # adaptive laws, explicit Euler over dt
-        if cfg.adapt_f:
-            k1 = -dt * cfg.gamma_f[0] * s1
-            k2 = -dt * cfg.gamma_f[1] * s2
-            d1 = 1.0 - dt * cfg.sigma_f[0]
-            d2 = 1.0 - dt * cfg.sigma_f[1]
-            w_f1 = tuple([d1 * w + k1 * p for w, p in zip(w_f1, phi, strict=True)])
-            w_f2 = tuple([d2 * w + k2 * p for w, p in zip(w_f2, phi, strict=True)])
+        if adapt_f:
+            k1 = -dt * gf1 * s1
+            k2 = -dt * gf2 * s2
+            d1 = 1.0 - dt * sf1
+            d2 = 1.0 - dt * sf2
+            w_f1 = tuple([d1 * w + k1 * p for w, p in zip(w_f1, phi)])  # noqa: B905
+            w_f2 = tuple([d2 * w + k2 * p for w, p in zip(w_f2, phi)])  # noqa: B905
         if w_g:
-            bound = self.g_weight_bound
-            new_g = []
-            for idx, (w_row, s_i, tau_j) in enumerate(
-                ((w_g[0], s1, tau1), (w_g[1], s1, tau2), (w_g[2], s2, tau1), (w_g[3], s2, tau2))
-            ):
-                i = idx // 2
-                k = -dt * cfg.gamma_g[i] * s_i * tau_j
-                d = 1.0 - dt * cfg.sigma_g[i]
-                new_g.append(
-                    tuple([max(-bound, min(bound, d * w + k * p)) for w, p in zip(w_row, phi, strict=True)])
-                )
-            w_g = tuple(new_g)
-        if cfg.robust != "none":
-            E1 += dt * (cfg.gamma_e[0] * abs(s1) - cfg.sigma_e[0] * E1)
-            E2 += dt * (cfg.gamma_e[1] * abs(s2) - cfg.sigma_e[1] * E2)
+            w_g = self._adapt_g(w_g, phi, (s1, s2), (tau1, tau2), dt)
+        if robust:
+            E1 += dt * (ge1 * abs(s1) - se1 * E1)
+            E2 += dt * (ge2 * abs(s2) - se2 * E2)
         eta1 += dt * (dphi1_c - dphi1_d)
-        eta2 += dt * (dtheta_c - ref.omega)
+        eta2 += dt * (dtheta_c - w_d)
 
         new_state = FcmacState((w_f1, w_f2), w_g, (E1, E2), (eta1, eta2), True)
-        w_norm = math.sqrt(sum(w * w for w in w_f1) + sum(w * w for w in w_f2))
-        info = StepInfo(
-            e1, de1, e2, de2, s1, s2, fhat1, fhat2, E1, E2, ur1, ur2, w_norm, saturated
-        )
+        info = StepInfo(e1, de1, e2, de2, s1, s2, fhat1, fhat2, E1, E2, ur1, ur2, saturated)
         return (tau1, tau2), new_state, info

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking import checks
+from wmr_tracking.fields import spec
 
 INPUTS = ("de", "vartheta_e", "theta_e")
 """Input variables: distance [m], path angle [rad], heading error [rad]."""
@@ -73,7 +74,10 @@ def _check_points(name: str, value: object) -> tuple[float, ...]:
     a, b, c, d = points if len(points) == 4 else (points[0], points[1], points[1], points[2])
     left_ok = math.isfinite(a) or (a == b == -math.inf)
     right_ok = math.isfinite(d) or (c == d == math.inf)
-    if not (left_ok and right_ok and math.isfinite(b) | (b == -math.inf)):
+    # The inner points b and c may be infinite only as part of their shoulder: b = -inf
+    # with a (left), c = +inf with d (right). [-inf, -inf, -inf, d] would be 0 everywhere.
+    inner_ok = (math.isfinite(b) or b == -math.inf) and (math.isfinite(c) or c == math.inf)
+    if not (left_ok and right_ok and inner_ok):
         raise ValueError(
             f"{name}: infinite points only as a shoulder, [-inf, -inf, c, d] or "
             f"[a, b, inf, inf], got {value!r}"
@@ -107,11 +111,15 @@ class FuzzyConfig:
     ``config/fuzzy.yaml``; they are normalized to read-only mappings of tuples.
     """
 
-    enabled: bool
-    and_operator: str
-    inputs: Mapping[str, Mapping[str, tuple[float, ...]]]
-    outputs: Mapping[str, Mapping[str, float]]
-    rules: Mapping[str, Any]
+    enabled: bool = spec("apply the compensation; false publishes u_c = u_d")
+    and_operator: str = spec("t-norm of the antecedents: product or min")
+    inputs: Mapping[str, Mapping[str, tuple[float, ...]]] = spec(
+        "membership functions of de, vartheta_e, theta_e (fuzzy.yaml)", read_only=True
+    )
+    outputs: Mapping[str, Mapping[str, float]] = spec(
+        "singletons of Δv [m/s] and Δw [rad/s] (fuzzy.yaml)", read_only=True
+    )
+    rules: Mapping[str, Any] = spec("Table 1, the 84 rules (fuzzy.yaml)", read_only=True)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -192,7 +200,10 @@ class FuzzyConfig:
             raise ValueError(f"{where} must be a list of {width} 'dv dw' cells, got {row!r}")
         cells = []
         for i, cell in enumerate(row):
-            parts = str(cell).split()
+            # A (dv, dw) tuple is the normalized form: accepting it keeps normalization
+            # idempotent, so dataclasses.replace() on a loaded config works.
+            is_pair = isinstance(cell, tuple) and all(isinstance(part, str) for part in cell)
+            parts = list(cell) if is_pair else str(cell).split()
             if len(parts) != 2:
                 raise ValueError(f"{where}[{i}] must be 'dv dw', e.g. 'PS ZE', got {cell!r}")
             for variable, part in zip(OUTPUTS, parts, strict=True):
@@ -230,7 +241,9 @@ class _Variable:
         ]
 
     @staticmethod
-    def _linear_piece(index: int, pts: tuple[float, ...], x: float) -> tuple[int, float, float] | None:
+    def _linear_piece(
+        index: int, pts: tuple[float, ...], x: float
+    ) -> tuple[int, float, float] | None:
         """(index, slope, intercept) of the set's membership around ``x``, or None if 0."""
         a, b, c, d = pts if len(pts) == 4 else (pts[0], pts[1], pts[1], pts[2])
         if x < a or x > d:
@@ -277,7 +290,9 @@ def posture_error(
     sin_t = math.sin(theta)
     x_e = cos_t * dx + sin_t * dy
     y_e = -sin_t * dx + cos_t * dy
-    return PostureError(x_e, y_e, wrap_angle(theta_d - theta), math.hypot(x_e, y_e), math.atan2(y_e, x_e))
+    return PostureError(
+        x_e, y_e, wrap_angle(theta_d - theta), math.hypot(x_e, y_e), math.atan2(y_e, x_e)
+    )
 
 
 class FuzzyCompensator:

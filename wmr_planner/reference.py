@@ -19,7 +19,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline, make_interp_spline
 
-from wmr_planner.timing import TrajectorySample
+from wmr_planner.spline import PlannerConfig
+from wmr_planner.timing import TrajectorySample, plan, sample
+from wmr_tracking.convert import s_to_ns, yaw_roundtrip
 
 MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""
@@ -100,3 +102,27 @@ class Reference:
             domega=d2[:, 2],
             s=np.asarray(self._arc(tc), dtype=np.float64),
         )
+
+
+@dataclass(frozen=True)
+class PublishedPlan:
+    """The timed poses as the planner node publishes them: stamps [ns] and poses."""
+
+    t_ns: NDArray[np.int64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    theta: NDArray[np.float64]
+
+    def reference(self) -> Reference:
+        """The reference every consumer rebuilds from these samples."""
+        return Reference.from_samples(self.t_ns / 1e9, self.x, self.y, self.theta)
+
+
+def published_plan(config: PlannerConfig, start_ns: int = 0) -> PublishedPlan:
+    """Plan, sample every ``sample_period`` and pass θ through a quaternion, as the node does.
+
+    Stamps are ``start_ns`` plus the sample times, in integer nanoseconds.
+    """
+    samples = sample(plan(config), config.sample_period)
+    t_ns = np.array([start_ns + s_to_ns(float(t)) for t in samples.t], dtype=np.int64)
+    return PublishedPlan(t_ns, samples.x.copy(), samples.y.copy(), yaw_roundtrip(samples.theta))

@@ -25,21 +25,33 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking import checks
+from wmr_tracking.fields import spec
 
 
 @dataclass(frozen=True)
 class RobotConfig:
     """Physical parameters [m, kg, kg m²] of ``config/robot.yaml``; ``I_p=None`` -> plate."""
 
-    a: float
-    b: float
-    rho_r: float
-    length: float
-    width: float
-    m_p: float
-    m_w: float
-    m_w_rim: float
-    I_p: float | None
+    a: float = spec("wheel radius", "m", low=1e-3, high=10.0, read_only=True)
+    b: float = spec(
+        "half the distance between the wheels", "m", low=1e-3, high=10.0, read_only=True
+    )
+    rho_r: float = spec(
+        "distance from Q_r to the platform's mass centre", "m", low=1e-3, high=10.0, read_only=True
+    )
+    length: float = spec("platform length l", "m", low=1e-3, high=10.0, read_only=True)
+    width: float = spec("platform width b̄", "m", low=1e-3, high=10.0, read_only=True)
+    m_p: float = spec("platform mass", "kg", low=1e-3, high=1e4, read_only=True)
+    m_w: float = spec("mass of each wheel", "kg", low=1e-3, high=1e3, read_only=True)
+    m_w_rim: float = spec("mass of each wheel's rim m'_w", "kg", low=1e-3, high=1e3, read_only=True)
+    I_p: float | None = spec(
+        "platform inertia about its mass centre; null (0 as a ROS parameter) = uniform plate "
+        "m_p (l² + b̄²)/12",
+        "kg m²",
+        low=0.0,
+        high=1e5,
+        read_only=True,
+    )
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "rho_r", "length", "width", "m_p", "m_w", "m_w_rim"):
@@ -139,17 +151,27 @@ class PlantState(NamedTuple):
 class SimConfig:
     """Plant options of ``config/sim.yaml``: rate, integrator, start, Δf and d(t)."""
 
-    control_rate: float
-    substeps: int
-    initial_pose: tuple[float, float, float]
-    delta_f: tuple[float, float]
-    disturbance_amplitude: float
-    disturbance_seed: int
+    control_rate: float = spec(
+        "control steps per second", "Hz", low=1.0, high=100_000.0, read_only=True
+    )
+    substeps: int = spec("RK4 steps per control step", low=1, high=1000, read_only=True)
+    initial_pose: tuple[float, float, float] = spec(
+        "initial (x, y, θ) of Q_r", "m, m, rad", read_only=True
+    )
+    delta_f: tuple[float, float] = spec("constant uncertainty Δf added to (φ̈1, θ̈)", "rad/s²")
+    disturbance_amplitude: float = spec(
+        "d(t) = amplitude · U(0, 1), drawn per row and control step", "rad/s²", low=0.0, high=1e4
+    )
+    disturbance_seed: int = spec(
+        "seed of the d(t) generator", low=0, high=2**31 - 1, read_only=True
+    )
 
     def __post_init__(self) -> None:
         checks.in_range("control_rate", self.control_rate, 1.0, 100_000.0)
         checks.integer("substeps", self.substeps, 1, 1000)
-        object.__setattr__(self, "initial_pose", checks.vector("initial_pose", self.initial_pose, 3))
+        object.__setattr__(
+            self, "initial_pose", checks.vector("initial_pose", self.initial_pose, 3)
+        )
         object.__setattr__(self, "delta_f", checks.vector("delta_f", self.delta_f, 2))
         checks.nonnegative("disturbance_amplitude", self.disturbance_amplitude)
         checks.integer("disturbance_seed", self.disturbance_seed, 0)
@@ -186,17 +208,22 @@ class DisturbanceStream:
 
     def block(self, count: int) -> NDArray[np.float64]:
         """The first ``count`` pairs, shape (count, 2) [rad/s²], without disturbing ``at``."""
+        checks.integer("count", count, 0)
         rng = np.random.Generator(np.random.PCG64(self.seed))
         chunks = -(-count // self.CHUNK)
-        draws = np.concatenate([rng.random((self.CHUNK, 2)) for _ in range(chunks)] or [np.empty((0, 2))])
+        draws = np.concatenate(
+            [rng.random((self.CHUNK, 2)) for _ in range(chunks)] or [np.empty((0, 2))]
+        )
         return self.amplitude * draws[:count]
 
     def at(self, k: int) -> tuple[float, float]:
-        """The disturbance pair (d1, d2) of control step ``k`` [rad/s²]."""
+        """The disturbance pair (d1, d2) of control step ``k`` >= 0 [rad/s²]."""
+        if k < self._start:
+            if k < 0:
+                raise ValueError(f"the control step k must be >= 0, got {k!r}")
+            self._reset()
         if self.amplitude == 0.0:
             return 0.0, 0.0
-        if k < self._start:
-            self._reset()
         while k >= self._start + len(self._rows):
             self._start += len(self._rows)
             chunk = self.amplitude * self._rng.random((self.CHUNK, 2))

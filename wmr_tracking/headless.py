@@ -18,12 +18,9 @@ from numpy.typing import NDArray
 
 from wmr_fcmac.controller import Fcmac, Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator
-from wmr_planner.reference import Reference
-from wmr_planner.spline import PlannerConfig
-from wmr_planner.timing import plan, sample
+from wmr_planner.reference import PublishedPlan, published_plan
 from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel
 from wmr_tracking.composition import Scenario
-from wmr_tracking.convert import s_to_ns, yaw_roundtrip
 from wmr_tracking.series import TrackingSeries
 
 Progress = Callable[[int, int], None]
@@ -35,27 +32,6 @@ STEP_FIELDS = (
     "saturated",
 )  # fmt: skip
 REF_FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
-
-
-@dataclass(frozen=True)
-class PublishedPlan:
-    """The timed poses as the planner node publishes them: stamps [ns] and poses."""
-
-    t_ns: NDArray[np.int64]
-    x: NDArray[np.float64]
-    y: NDArray[np.float64]
-    theta: NDArray[np.float64]
-
-    def reference(self) -> Reference:
-        """The reference every consumer rebuilds from these samples."""
-        return Reference.from_samples(self.t_ns / 1e9, self.x, self.y, self.theta)
-
-
-def published_plan(config: PlannerConfig) -> PublishedPlan:
-    """Plan, sample every ``sample_period`` and pass θ through a quaternion, as the node does."""
-    samples = sample(plan(config), config.sample_period)
-    t_ns = np.array([s_to_ns(float(t)) for t in samples.t], dtype=np.int64)
-    return PublishedPlan(t_ns, samples.x.copy(), samples.y.copy(), yaw_roundtrip(samples.theta))
 
 
 @dataclass(frozen=True)
