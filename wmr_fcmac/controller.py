@@ -134,8 +134,11 @@ class FcmacConfig:
 
 
 class PlanPoint(NamedTuple):
-    """The planned reference at one instant: arc length s [m], θ_d [rad], v_d [m/s],
-    ω_d [rad/s] and their time derivatives v̇_d [m/s²], ω̇_d [rad/s²]."""
+    """The planned reference at one instant.
+
+    Arc length s [m], θ_d [rad], v_d [m/s], ω_d [rad/s] and the time derivatives
+    v̇_d [m/s²], ω̇_d [rad/s²].
+    """
 
     s: float
     theta: float
@@ -205,7 +208,8 @@ def receptive_fields(
 ) -> list[float]:
     """The 12 normalized fields Φ (eqs. 14-18), ordered (layer, block of s1, block of s2).
 
-    ``layers[m]`` = ((m1, 1/σ1², m2, 1/σ2²) for s1, (same) for s2).
+    ``layers[m]`` = ((m1, 1/σ1², m2, 1/σ2²) for s1, (same) for s2). Far outside the
+    fields, where the products underflow, Φ is normalized in log space instead.
     """
     exp = math.exp
     raw: list[float] = []
@@ -216,9 +220,31 @@ def receptive_fields(
         b2 = exp(-(s2 - md) * (s2 - md) * id_)
         raw += (a1 * b1, a1 * b2, a2 * b1, a2 * b2)
     total = sum(raw)
-    if total <= 0.0:
-        return [1.0 / N_FIELDS] * N_FIELDS
+    if total < _TINY_TOTAL:
+        return _receptive_fields_log(s1, s2, layers)
     inv = 1.0 / total
+    return [r * inv for r in raw]
+
+
+# Below this sum of the raw fields, 1/total may overflow (subnormal total) or the
+# products may all underflow to 0: normalize in log space.
+_TINY_TOTAL = 1e-200
+
+
+def _receptive_fields_log(
+    s1: float, s2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
+) -> list[float]:
+    """``receptive_fields`` by log-sum-exp: the largest field is exp(0) = 1 before scaling."""
+    logs: list[float] = []
+    for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
+        a1 = -(s1 - ma) * (s1 - ma) * ia
+        a2 = -(s1 - mb) * (s1 - mb) * ib
+        b1 = -(s2 - mc) * (s2 - mc) * ic
+        b2 = -(s2 - md) * (s2 - md) * id_
+        logs += (a1 + b1, a1 + b2, a2 + b1, a2 + b2)
+    top = max(logs)
+    raw = [math.exp(v - top) for v in logs]
+    inv = 1.0 / sum(raw)
     return [r * inv for r in raw]
 
 

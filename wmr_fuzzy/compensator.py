@@ -16,6 +16,7 @@ import math
 from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
@@ -67,7 +68,7 @@ def _check_points(name: str, value: object) -> tuple[float, ...]:
         if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
             raise ValueError(f"{name}[{i}] must be a number, got {v!r}")
         points.append(float(v))
-    if any(p > q for p, q in zip(points, points[1:], strict=False)):
+    if any(p > q for p, q in pairwise(points)):
         raise ValueError(f"{name} must be non-decreasing, got {value!r}")
     if len(points) == 3 and not all(math.isfinite(p) for p in points):
         raise ValueError(f"{name}: a triangle needs finite points, got {value!r}")
@@ -92,7 +93,7 @@ def _check_covered(variable: str, sets: Mapping[str, tuple[float, ...]]) -> None
     low, high = DOMAINS[variable]
     finite = sorted({p for pts in sets.values() for p in pts if math.isfinite(p)})
     probes = [low, *finite] if math.isfinite(high) else [low, *finite, (finite or [low])[-1] + 1.0]
-    probes += [(p + q) / 2 for p, q in zip(probes, probes[1:], strict=False)]
+    probes += [(p + q) / 2 for p, q in pairwise(probes)]
     if math.isfinite(high):
         probes.append(high)
     for x in sorted(probes):

@@ -85,7 +85,10 @@ def merged(defaults: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> 
 
 
 def load_component(
-    cls: type[T], name: str, overrides: Mapping[str, Any] | None = None, directory: Path | None = None
+    cls: type[T],
+    name: str,
+    overrides: Mapping[str, Any] | None = None,
+    directory: Path | None = None,
 ) -> T:
     """Load ``<config_dir>/<name>.yaml`` as ``cls``, with ``overrides`` applied on top."""
     path = (directory or config_dir()) / f"{name}.yaml"

@@ -38,3 +38,8 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
 def yaw_roundtrip(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
     """Yaw after a trip through a quaternion message field, exactly as a subscriber sees it."""
     return np.array([quaternion_to_yaw(*yaw_to_quaternion(float(v))) for v in yaw])
+
+
+def unwrap_towards(angle: float, previous: float) -> float:
+    """The angle equal to ``angle`` modulo 2π that is nearest to ``previous`` [rad]."""
+    return previous + math.remainder(angle - previous, 2.0 * math.pi)

@@ -60,7 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plots", type=Path, help="write the paper's figures (PNG) here")
     parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
     parser.add_argument(
-        "--no-fuzzy", action="store_true", help="turn the fuzzy compensator off (dynamic level alone)"
+        "--no-fuzzy",
+        action="store_true",
+        help="turn the fuzzy compensator off (dynamic level alone)",
     )
     args = parser.parse_args(argv)
     if args.t_end is not None and not args.t_end > 0:

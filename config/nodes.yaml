@@ -1,0 +1,23 @@
+# Options of the four nodes that are not part of the algorithms (topics' frames, timing,
+# fault handling). One section per node; every key is also a ROS parameter of that node.
+planner_node:
+  frame_id: odom            # frame of the published Path
+  start_time: 0.0           # [s] ROS time of the plan's first pose (sim time starts at 0)
+fuzzy_node:
+  use_stamped: true         # publish geometry_msgs/TwistStamped (false: plain Twist)
+  diagnostics_every: 10     # publish the diagnostics every N control steps
+fcmac_node:
+  use_stamped: true         # expect TwistStamped on cmd_vel (false: plain Twist, latest one is used)
+  left_joint: left_wheel_joint
+  odom_timeout: 0.5         # [s] wall time without odometry after which zero torque is published
+  diagnostics_every: 10     # publish the diagnostics every N control steps
+sim_node:
+  mode: lockstep            # lockstep: step when the torque answering the last state arrives;
+                            # realtime: step on a wall-clock timer, holding the last torque
+  t_end: 0.0                # [s] stop stepping at this sim time (0: never)
+  torque_timeout: 0.5       # [s] wall time: lockstep steps on with zero torque, realtime zeroes a stale torque
+  startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
+  frame_id: odom
+  child_frame_id: base_link
+  left_joint: left_wheel_joint
+  right_joint: right_wheel_joint

@@ -1,0 +1,122 @@
+"""Start ROS processes from tests: isolated, bounded in time, always reaped.
+
+Every process gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the domain the test
+chose; it runs in its own session so that it and only it can be signalled; on exit
+from the context (also on failure) it gets SIGINT, then SIGTERM, then SIGKILL.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+_DOMAINS = itertools.count(int(os.environ.get("ROS_DOMAIN_ID", "100")) + 1)
+
+
+def fresh_domain() -> int:
+    """A ROS_DOMAIN_ID not yet used by this test session (1..200, wrapping)."""
+    return 1 + (next(_DOMAINS) - 1) % 200
+
+
+def ros_env(domain: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment for a child ROS process on ``domain``."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_PYTHON_CHECK_FIELDS"] = "1"
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env["PYTHONUNBUFFERED"] = "1"
+    env.update(extra or {})
+    return env
+
+
+class RosProcess:
+    """A started child process whose output goes to a temporary file."""
+
+    def __init__(self, args: Sequence[str], env: Mapping[str, str], cwd: Path | None) -> None:
+        self.args = list(args)
+        self._log = tempfile.NamedTemporaryFile(prefix="rosproc-", suffix=".log", delete=False)  # noqa: SIM115
+        self.log_path = Path(self._log.name)
+        self.popen = subprocess.Popen(
+            self.args,
+            env=dict(env),
+            cwd=cwd,
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    @property
+    def pid(self) -> int:
+        """The child's PID."""
+        return self.popen.pid
+
+    def output(self) -> str:
+        """Everything the child printed so far."""
+        self._log.flush()
+        return self.log_path.read_text(encoding="utf-8", errors="replace")
+
+    def wait(self, timeout: float) -> int:
+        """Wait for exit; raise ``subprocess.TimeoutExpired`` after ``timeout`` [s]."""
+        return self.popen.wait(timeout=timeout)
+
+    def wait_for_output(self, text: str, timeout: float) -> bool:
+        """Poll the output until it contains ``text`` or ``timeout`` [s] passes."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if self.popen.poll() is not None:
+                return text in self.output()
+            time.sleep(0.05)
+        return False
+
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to this child only (by its PID), if it is still running."""
+        if self.popen.poll() is None:
+            os.kill(self.popen.pid, sig)
+
+    def stop(self, grace: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code. Idempotent."""
+        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            if self.popen.poll() is not None:
+                break
+            self.signal(sig)
+            try:
+                self.popen.wait(timeout=wait)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait(timeout=5.0)
+        self._log.close()
+        return code
+
+
+@contextmanager
+def ros_process(
+    args: Sequence[str],
+    domain: int,
+    *,
+    env: Mapping[str, str] | None = None,
+    cwd: Path | None = None,
+) -> Iterator[RosProcess]:
+    """Run ``args`` as a ROS process on ``domain`` for the duration of the block."""
+    proc = RosProcess(args, ros_env(domain, env), cwd)
+    try:
+        yield proc
+    finally:
+        proc.stop()
+        proc.log_path.unlink(missing_ok=True)
+
+
+def python_module(module: str, *args: str) -> list[str]:
+    """``python -m module args...`` with this interpreter."""
+    return [sys.executable, "-m", module, *args]

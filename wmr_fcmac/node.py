@@ -1,0 +1,232 @@
+"""fcmac_node: the adaptive FCMAC dynamic controller, publishing wheel torques.
+
+Subscribes ``cmd_vel`` (geometry_msgs/TwistStamped, the compensated u_c; plain Twist
+with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), ``odom``
+(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d). When the three state
+messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
+``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
+forward_command_controller (effort) layout. Each stamp is answered once.
+
+Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped):
+``fcmac/fhat`` (x = f̂1, y = f̂2 [rad/s²]), ``fcmac/E_hat`` (x = Ê1, y = Ê2),
+``fcmac/weights_norm`` (x = ‖w_f‖, y = ‖w_g‖), ``fcmac/error_phi`` and
+``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
+
+Faults: NaN/inf or a missing joint → zero torque for that step, with an error log;
+no odometry for ``odom_timeout`` s of wall time → zero torque, with a warning;
+no plan yet → no answer (the sim waits at start).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from wmr_fcmac.controller import (
+    Fcmac,
+    FcmacConfig,
+    FcmacState,
+    Observation,
+    PlanPoint,
+    StepInfo,
+    weights_norm,
+)
+from wmr_sim.dynamics import RobotModel
+from wmr_tracking import checks
+from wmr_tracking.convert import unwrap_towards
+from wmr_tracking.fields import spec
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.params import ConfigParameters
+from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
+
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@dataclass(frozen=True)
+class FcmacNodeOptions:
+    """Options of fcmac_node (config/nodes.yaml, section fcmac_node)."""
+
+    use_stamped: bool = spec("cmd_vel is TwistStamped (false: Twist)", read_only=True)
+    left_joint: str = spec("joint whose position and velocity are φ1, φ̇1", read_only=True)
+    odom_timeout: float = spec(
+        "wall time without odometry before zero torque", "s", low=1e-3, high=3600.0
+    )
+    diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.use_stamped, bool):
+            raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
+        if not isinstance(self.left_joint, str) or not self.left_joint:
+            raise ValueError(f"left_joint must be a non-empty string, got {self.left_joint!r}")
+        checks.positive("odom_timeout", self.odom_timeout)
+        checks.integer("diagnostics_every", self.diagnostics_every, 1)
+
+
+class FcmacNode(Node):
+    """Messages in, ``Fcmac.step``, torques out. The controller state lives in ``self.state``."""
+
+    def __init__(self, context: Context | None = None, **kwargs: object) -> None:
+        super().__init__("fcmac_node", context=context, **kwargs)  # type: ignore[arg-type]
+        scenario = declared_scenario(self)
+        self.model = RobotModel.from_config(scenario.robot)
+        self.period_ns = scenario.sim.period_ns
+        self._fcmac = ConfigParameters(self, scenario.fcmac, self._on_fcmac_change)
+        self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
+        self.controller = Fcmac(self._fcmac.config, self.model)
+        self.state: FcmacState = self.controller.initial_state()
+        self.plan = PlanHolder(self.get_logger())
+        self._odom: dict[int, tuple[float, float]] = {}
+        self._joints: dict[int, tuple[float, float]] = {}
+        self._cmd: dict[int, tuple[float, float]] = {}
+        self._latest_cmd: tuple[float, float] | None = None
+        self._theta: float | None = None
+        self.answered_ns = -1
+        self.steps = 0
+        self._odom_wall = time.monotonic()
+        self._active = False
+
+        self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
+        self.pub_fhat = self.create_publisher(Vector3Stamped, "fcmac/fhat", 10)
+        self.pub_E = self.create_publisher(Vector3Stamped, "fcmac/E_hat", 10)
+        self.pub_wnorm = self.create_publisher(Vector3Stamped, "fcmac/weights_norm", 10)
+        self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", 10)
+        self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", 10)
+        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
+        if self._options.config.use_stamped:
+            self.create_subscription(TwistStamped, "cmd_vel", self._on_cmd_stamped, STATE_QOS)
+        else:
+            self.create_subscription(Twist, "cmd_vel", self._on_cmd, STATE_QOS)
+        self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_fcmac_change(self, cfg: FcmacConfig) -> None:
+        self.controller = Fcmac(cfg, self.model)
+        self.get_logger().info("FCMAC parameters changed; the adaptive state is kept")
+
+    # ---- inputs -------------------------------------------------------------------
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom_wall = time.monotonic()
+        try:
+            ns, _, _, theta, _, dtheta = msgs.odometry_state(msg)
+        except ValueError as err:
+            self._fault(f"bad odometry: {err}", msgs.time_to_ns(msg.header.stamp))
+            return
+        self._odom[ns] = (theta, dtheta)
+        self._try_step(ns)
+
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            ns, phi1, dphi1 = msgs.joint_position_velocity(msg, self._options.config.left_joint)
+        except ValueError as err:
+            self._fault(f"bad joint_states: {err}", msgs.time_to_ns(msg.header.stamp))
+            return
+        self._joints[ns] = (phi1, dphi1)
+        self._try_step(ns)
+
+    def _on_cmd_stamped(self, msg: TwistStamped) -> None:
+        ns = msgs.time_to_ns(msg.header.stamp)
+        try:
+            self._cmd[ns] = msgs.twist_values(msg.twist)
+        except ValueError as err:
+            self._fault(f"bad cmd_vel: {err}", ns)
+            return
+        self._try_step(ns)
+
+    def _on_cmd(self, msg: Twist) -> None:
+        try:
+            self._latest_cmd = msgs.twist_values(msg)
+        except ValueError as err:
+            self.get_logger().error(f"ignoring cmd_vel: {err}", throttle_duration_sec=1.0)
+
+    # ---- the step -----------------------------------------------------------------
+
+    def _try_step(self, ns: int) -> None:
+        if ns <= self.answered_ns:
+            return
+        odom = self._odom.get(ns)
+        joints = self._joints.get(ns)
+        cmd = self._cmd.get(ns) if self._options.config.use_stamped else self._latest_cmd
+        if odom is None or joints is None or cmd is None:
+            return
+        reference = self.plan.reference
+        if reference is None:
+            self.get_logger().warn("no plan yet: not answering", throttle_duration_sec=5.0)
+            return
+        self._forget_up_to(ns)
+        theta, dtheta = odom
+        self._theta = theta if self._theta is None else unwrap_towards(theta, self._theta)
+        r = reference.evaluate(ns / 1e9)
+        ref = PlanPoint(
+            float(r.s[0]), float(r.theta[0]), float(r.v[0]), float(r.omega[0]),
+            float(r.dv[0]), float(r.domega[0]),
+        )  # fmt: skip
+        obs = Observation(joints[0], joints[1], self._theta, dtheta)
+        tau, self.state, info = self.controller.step(
+            self.state, obs, ref, cmd, self.period_ns / 1e9
+        )
+        if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+            self._fault(f"controller produced a non-finite torque {tau}", ns)
+            return
+        self.pub_tau.publish(msgs.torques(*tau))
+        self._active = True
+        if info.saturated:
+            self.get_logger().warn("torque limit reached", throttle_duration_sec=2.0)
+        if self.steps % self._options.config.diagnostics_every == 0:
+            self._publish_diagnostics(ns, info)
+        self.steps += 1
+
+    def _forget_up_to(self, ns: int) -> None:
+        self.answered_ns = ns
+        for buffer in (self._odom, self._joints, self._cmd):
+            for key in [k for k in buffer if k <= ns]:
+                del buffer[key]
+
+    def _fault(self, what: str, ns: int) -> None:
+        """Log the fault and answer the step with zero torque (the safe reaction)."""
+        self.get_logger().error(f"{what}; publishing zero torque", throttle_duration_sec=1.0)
+        if ns > self.answered_ns:
+            self._forget_up_to(ns)
+            self.pub_tau.publish(msgs.torques(0.0, 0.0))
+
+    def _watchdog(self) -> None:
+        stale = time.monotonic() - self._odom_wall
+        if self._active and stale > self._options.config.odom_timeout:
+            self.get_logger().warn(
+                f"odometry stale for {stale:.2f} s: publishing zero torque",
+                throttle_duration_sec=2.0,
+            )
+            self.pub_tau.publish(msgs.torques(0.0, 0.0))
+
+    def _publish_diagnostics(self, ns: int, info: StepInfo) -> None:
+        self.pub_fhat.publish(msgs.vector3(ns, info.fhat1, info.fhat2))
+        self.pub_E.publish(msgs.vector3(ns, info.E1, info.E2))
+        w_g = math.sqrt(sum(w * w for row in self.state.w_g for w in row))
+        w_f = math.sqrt(max(weights_norm(self.state) ** 2 - w_g * w_g, 0.0))
+        self.pub_wnorm.publish(msgs.vector3(ns, w_f, w_g))
+        self.pub_e_phi.publish(msgs.vector3(ns, info.e_phi, info.de_phi, info.s1))
+        self.pub_e_theta.publish(msgs.vector3(ns, info.e_theta, info.de_theta, info.s2))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ros2 run wmr_tracking fcmac_node``."""
+    return run_nodes(lambda ctx: [FcmacNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

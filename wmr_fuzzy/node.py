@@ -1,0 +1,117 @@
+"""fuzzy_node: the fuzzy kinematic compensator on odometry, publishing cmd_vel.
+
+Subscribes ``plan`` (nav_msgs/Path, transient_local) and ``odom`` (nav_msgs/Odometry).
+For each odometry message at time t it evaluates the reference at t, computes
+u_c = u_d + Δu (eq. 61) and publishes ``cmd_vel`` stamped t: geometry_msgs/TwistStamped
+(linear.x = v_c [m/s], angular.z = w_c [rad/s]), or Twist with ``use_stamped:=false``.
+
+Diagnostics, every ``diagnostics_every`` steps:
+``fuzzy/posture_error`` (Vector3Stamped: x = x_e [m], y = y_e [m], z = θe [rad], eq. 12)
+and ``fuzzy/delta_u`` (Vector3Stamped: x = Δv [m/s], y = Δw [rad/s], z = d_e [m]).
+Without a valid plan it publishes nothing; bad or stale odometry is logged and skipped.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
+from wmr_tracking import checks
+from wmr_tracking.fields import spec
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.params import ConfigParameters
+from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
+
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@dataclass(frozen=True)
+class FuzzyNodeOptions:
+    """Options of fuzzy_node (config/nodes.yaml, section fuzzy_node)."""
+
+    use_stamped: bool = spec("publish TwistStamped (false: Twist)", read_only=True)
+    diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.use_stamped, bool):
+            raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
+        checks.integer("diagnostics_every", self.diagnostics_every, 1)
+
+
+class FuzzyNode(Node):
+    """Messages in, ``FuzzyCompensator.compensate``, messages out."""
+
+    def __init__(self, context: Context | None = None, **kwargs: object) -> None:
+        super().__init__("fuzzy_node", context=context, **kwargs)  # type: ignore[arg-type]
+        scenario = declared_scenario(self)
+        self._fuzzy = ConfigParameters(self, scenario.fuzzy, self._on_fuzzy_change)
+        self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
+        self.compensator = FuzzyCompensator(self._fuzzy.config)
+        self.plan = PlanHolder(self.get_logger())
+        self.last_ns = -1
+        self.steps = 0
+        stamped = self._options.config.use_stamped
+        self.pub_cmd = self.create_publisher(
+            TwistStamped if stamped else Twist, "cmd_vel", STATE_QOS
+        )
+        self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", 10)
+        self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", 10)
+        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
+
+    def _on_fuzzy_change(self, cfg: FuzzyConfig) -> None:
+        self.compensator = FuzzyCompensator(cfg)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        reference = self.plan.reference
+        if reference is None:
+            self.get_logger().warn("no plan yet: not publishing cmd_vel", throttle_duration_sec=5.0)
+            return
+        try:
+            ns, x, y, theta, _, _ = msgs.odometry_state(msg)
+        except ValueError as err:
+            self.get_logger().error(f"skipping odometry: {err}", throttle_duration_sec=1.0)
+            return
+        if ns < self.last_ns:
+            self.get_logger().warn(
+                f"skipping stale odometry at {ns / 1e9:.3f} s "
+                f"(already at {self.last_ns / 1e9:.3f} s)",
+                throttle_duration_sec=1.0,
+            )
+            return
+        self.last_ns = ns
+        r = reference.evaluate(ns / 1e9)
+        v_c, w_c, error, dv, dw = self.compensator.compensate(
+            (x, y, theta),
+            (float(r.x[0]), float(r.y[0]), float(r.theta[0])),
+            float(r.v[0]),
+            float(r.omega[0]),
+        )
+        if self._options.config.use_stamped:
+            self.pub_cmd.publish(msgs.twist_stamped(ns, v_c, w_c))
+        else:
+            self.pub_cmd.publish(msgs.twist(v_c, w_c))
+        if self.steps % self._options.config.diagnostics_every == 0:
+            self.pub_error.publish(
+                msgs.vector3(ns, error.x_e, error.y_e, error.theta_e, "base_link")
+            )
+            self.pub_delta.publish(msgs.vector3(ns, dv, dw, error.de))
+        self.steps += 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ros2 run wmr_tracking fuzzy_node``."""
+    return run_nodes(lambda ctx: [FuzzyNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

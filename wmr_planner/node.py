@@ -1,0 +1,94 @@
+"""planner_node: plans the B-spline reference and publishes it as a timed nav_msgs/Path.
+
+Publishes ``plan`` (nav_msgs/Path in ``frame_id``; each PoseStamped's stamp is the time
+at which the robot should be there), reliable + transient_local, depth 1, so that a
+node started later still gets it. A planner parameter changed at run time re-plans
+and re-publishes; an infeasible request is rejected with the planner's reason.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from nav_msgs.msg import Path
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from wmr_planner.reference import published_plan
+from wmr_planner.spline import PlannerConfig
+from wmr_tracking import checks
+from wmr_tracking.convert import s_to_ns
+from wmr_tracking.fields import spec
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.params import ConfigError, ConfigParameters
+
+PLAN_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+@dataclass(frozen=True)
+class PlannerNodeOptions:
+    """Options of planner_node (config/nodes.yaml, section planner_node)."""
+
+    frame_id: str = spec("frame of the published Path")
+    start_time: float = spec("ROS time of the plan's first pose", "s", low=0.0, high=1e9)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.frame_id, str) or not self.frame_id:
+            raise ValueError(f"frame_id must be a non-empty string, got {self.frame_id!r}")
+        checks.nonnegative("start_time", self.start_time)
+
+
+class PlannerNode(Node):
+    """Plans once at start and on every accepted parameter change."""
+
+    def __init__(self, context: Context | None = None, **kwargs: object) -> None:
+        super().__init__("planner_node", context=context, **kwargs)  # type: ignore[arg-type]
+        scenario = declared_scenario(self)
+        self.publisher = self.create_publisher(Path, "plan", PLAN_QOS)
+        self._options = ConfigParameters(
+            self,
+            node_options(PlannerNodeOptions, "planner_node"),
+            on_change=lambda _: self._publish(),
+            check=lambda opts: self._prepare(self._planner.config, opts),
+        )
+        self._planner = ConfigParameters(
+            self,
+            scenario.planner,
+            on_change=lambda _: self._publish(),
+            check=lambda cfg: self._prepare(cfg, self._options.config),
+        )
+        try:
+            self._prepare(self._planner.config, self._options.config)
+        except ValueError as err:
+            raise ConfigError(f"planner: {err}") from err
+        self._publish()
+
+    def _prepare(self, cfg: PlannerConfig, opts: PlannerNodeOptions) -> None:
+        """Plan; raises ValueError (the planner's reason) if the request is infeasible."""
+        self._pending = msgs.plan_to_path(
+            published_plan(cfg, s_to_ns(opts.start_time)), opts.frame_id
+        )
+
+    def _publish(self) -> None:
+        path = self._pending
+        self.publisher.publish(path)
+        span = (
+            msgs.time_to_ns(path.poses[-1].header.stamp)
+            - msgs.time_to_ns(path.poses[0].header.stamp)
+        ) / 1e9
+        self.get_logger().info(f"published plan: {len(path.poses)} poses over {span:.2f} s")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ros2 run wmr_tracking planner_node``."""
+    return run_nodes(lambda ctx: [PlannerNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

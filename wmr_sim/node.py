@@ -1,0 +1,209 @@
+"""sim_node: integrates the robot and publishes /clock, odom and joint_states.
+
+Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m). Publishes
+``odom`` (nav_msgs/Odometry of Q_r, odom -> base_link), ``joint_states`` (both wheels:
+position, velocity, and the effort applied over the last step) and ``/clock``.
+
+lockstep: publish the state at t_k, wait for the torque that answers it, integrate to
+t_{k+1}. Deterministic. Until the first answer the first state is re-published every
+``startup_retry`` s; later, without an answer for ``torque_timeout`` s, it steps on
+with zero torque (so that the graph survives a controller restart).
+realtime: step on a wall-clock timer at ``control_rate``, holding the last torque; a
+torque older than ``torque_timeout`` is replaced by zero, with a warning.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel, SimConfig
+from wmr_tracking import checks
+from wmr_tracking.fields import spec
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.params import ConfigParameters
+
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class SimNodeOptions:
+    """Options of sim_node (config/nodes.yaml, section sim_node)."""
+
+    mode: str = spec("lockstep or realtime", read_only=True)
+    t_end: float = spec("stop stepping at this sim time; 0: never", "s", low=0.0, high=1e9)
+    torque_timeout: float = spec(
+        "wall time before a missing/stale torque counts as zero", "s", low=1e-3, high=3600.0
+    )
+    startup_retry: float = spec(
+        "wall time between re-publications of the first state", "s", low=1e-3, high=60.0
+    )
+    frame_id: str = spec("odometry frame", read_only=True)
+    child_frame_id: str = spec("body frame", read_only=True)
+    left_joint: str = spec("name of the left wheel joint", read_only=True)
+    right_joint: str = spec("name of the right wheel joint", read_only=True)
+
+    def __post_init__(self) -> None:
+        checks.one_of("mode", self.mode, MODES)
+        checks.nonnegative("t_end", self.t_end)
+        checks.positive("torque_timeout", self.torque_timeout)
+        checks.positive("startup_retry", self.startup_retry)
+        for name in ("frame_id", "child_frame_id", "left_joint", "right_joint"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise ValueError(f"{name} must be a non-empty string, got {getattr(self, name)!r}")
+
+
+class SimNode(Node):
+    """The plant as a node; the integration itself is ``wmr_sim.dynamics``."""
+
+    def __init__(self, context: Context | None = None, **kwargs: object) -> None:
+        super().__init__("sim_node", context=context, **kwargs)  # type: ignore[arg-type]
+        scenario = declared_scenario(self)
+        self.model = RobotModel.from_config(scenario.robot)
+        self._sim_params = ConfigParameters(self, scenario.sim, self._on_sim_change)
+        self._opt_params = ConfigParameters(self, node_options(SimNodeOptions, "sim_node"))
+        cfg: SimConfig = self._sim_params.config
+        self.period_ns = cfg.period_ns
+        self.integrator = Integrator(self.model, self.period_ns / 1e9, cfg.substeps)
+        self.disturbance = DisturbanceStream(cfg.disturbance_amplitude, cfg.disturbance_seed)
+        self.state: PlantState = cfg.initial_state()
+        self.k = 0
+        self.tau = (0.0, 0.0)
+        self.tau_wall = -1.0
+        self.finished = False
+        self._published_wall = 0.0
+        self._answered_once = False
+
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", 10)
+        self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.options.mode == "lockstep":
+            self.create_timer(0.05, self._watchdog, clock=steady)
+            self._publish_state()
+        else:
+            self.create_timer(self.period_ns / 1e9, self._realtime_tick, clock=steady)
+        self.get_logger().info(
+            f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, scenario "
+            f"{scenario.name!r}, t_end {self.options.t_end:g} s"
+        )
+
+    def _on_sim_change(self, cfg: SimConfig) -> None:
+        self.disturbance = DisturbanceStream(cfg.disturbance_amplitude, cfg.disturbance_seed)
+
+    @property
+    def options(self) -> SimNodeOptions:
+        """The node's current options (parameters may change them at run time)."""
+        return self._opt_params.config
+
+    @property
+    def t_ns(self) -> int:
+        """Sim time of the current state [ns]."""
+        return self.k * self.period_ns
+
+    def _publish_state(self) -> None:
+        s = self.state
+        ns = self.t_ns
+        a = self.model.config.a
+        b = self.model.config.b
+        self.pub_clock.publish(msgs.clock(ns))
+        self.pub_odom.publish(
+            msgs.odometry(
+                ns,
+                self.options.frame_id,
+                self.options.child_frame_id,
+                (s.x, s.y, s.theta),
+                (a * s.dphi1 + b * s.dtheta, s.dtheta),
+            )
+        )
+        self.pub_joints.publish(
+            msgs.joint_state(
+                ns,
+                (self.options.left_joint, self.options.right_joint),
+                (s.phi1, s.phi2),
+                (s.dphi1, s.dphi1 + 2.0 * self.model.mu_b * s.dtheta),
+                self.tau,
+            )
+        )
+        self._published_wall = time.monotonic()
+
+    def _step(self, tau: tuple[float, float]) -> None:
+        """Integrate one control period with ``tau`` held, then publish the new state."""
+        if self.finished:
+            return
+        delta_f = self._sim_params.config.delta_f
+        d1, d2 = self.disturbance.at(self.k)
+        self.tau = tau
+        self.state = self.integrator.step(self.state, tau, (delta_f[0] + d1, delta_f[1] + d2))
+        self.k += 1
+        t_end = self.options.t_end
+        self._publish_state()
+        if t_end > 0.0 and self.t_ns >= round(t_end * 1e9):
+            self.finished = True
+            self.get_logger().info(f"reached t_end = {t_end:g} s after {self.k} steps")
+
+    def _on_torque(self, msg: Float64MultiArray) -> None:
+        try:
+            tau = msgs.torque_values(msg)
+        except ValueError as err:
+            self.get_logger().error(f"ignoring wheel_torques: {err}; applying zero torque")
+            tau = (0.0, 0.0)
+        if self.options.mode == "lockstep":
+            self._answered_once = True
+            self._step(tau)
+        else:
+            self.tau = tau
+            self.tau_wall = time.monotonic()
+
+    def _watchdog(self) -> None:
+        if self.finished:
+            return
+        waited = time.monotonic() - self._published_wall
+        if not self._answered_once:
+            if waited >= self.options.startup_retry:
+                self.get_logger().info(
+                    "waiting for the first wheel_torques (are fuzzy_node and fcmac_node up?)",
+                    throttle_duration_sec=5.0,
+                )
+                self._publish_state()
+        elif waited >= self.options.torque_timeout:
+            self.get_logger().warn(
+                f"no wheel_torques for {waited:.2f} s at t = {self.t_ns / 1e9:.3f} s: "
+                "stepping with zero torque",
+                throttle_duration_sec=2.0,
+            )
+            self._step((0.0, 0.0))
+
+    def _realtime_tick(self) -> None:
+        tau = self.tau
+        if self.tau_wall < 0 or time.monotonic() - self.tau_wall > self.options.torque_timeout:
+            if self.tau_wall >= 0:
+                self.get_logger().warn(
+                    "wheel_torques is stale: applying zero torque", throttle_duration_sec=2.0
+                )
+            tau = (0.0, 0.0)
+        self._step(tau)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ros2 run wmr_tracking sim_node``."""
+    return run_nodes(lambda ctx: [SimNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,287 @@
+"""Run a scenario on the ROS graph: four processes (or one), plain Python, no ``launch``.
+
+    python launch/tracking.py --scenario fig9_a [--single-process] [--t-end S]
+                              [--json FILE] [--mode lockstep|realtime] [--timeout S]
+
+It starts planner_node, fuzzy_node, fcmac_node and sim_node, through the executables
+``ros2 run`` finds (``<prefix>/lib/wmr_tracking``), with the scenario's parameters and
+sim time; with ``--single-process`` it composes the four nodes on one executor. An
+observer node collects the run; at the scenario's end it prints the same metrics
+table as the headless runner, writes ``--json``, stops every child and exits 0. On
+Ctrl-C, or when a child fails, it stops every child and says which one failed and why.
+If ROS_AUTOMATIC_DISCOVERY_RANGE is unset it is set to LOCALHOST.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
+from wmr_tracking.metrics import format_table, tracking_metrics
+
+NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+PACKAGE = "wmr_tracking"
+
+
+def resolve_executable(name: str) -> Path:
+    """``<prefix>/lib/wmr_tracking/<name>``, found the way ``ros2 run`` finds it."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = get_package_prefix(PACKAGE)
+    except (PackageNotFoundError, ValueError) as err:
+        raise FileNotFoundError(
+            f"{PACKAGE} is not installed in AMENT_PREFIX_PATH "
+            f"({os.environ.get('AMENT_PREFIX_PATH', '')!r}): run `make install` "
+            "(or colcon build and source install/setup.sh)"
+        ) from err
+    path = Path(prefix) / "lib" / PACKAGE / name
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"{path} is missing or not executable")
+    return path
+
+
+def scenario_end(scenario: Scenario, t_end: float | None) -> float:
+    """The sim time [s] a run lasts: ``--t-end``, else the scenario's, else the plan's."""
+    if t_end is not None:
+        return t_end
+    if scenario.t_end is not None:
+        return scenario.t_end
+    from wmr_planner.reference import published_plan
+
+    plan = published_plan(scenario.planner)
+    return float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
+
+
+def node_parameters(node: str, scenario_path: str, t_end: float, mode: str) -> dict[str, Any]:
+    """The parameters the launcher gives ``node``."""
+    params: dict[str, Any] = {"scenario": scenario_path}
+    if node == "sim_node":
+        params.update(t_end=t_end, mode=mode)
+    else:
+        params["use_sim_time"] = True
+    return params
+
+
+def ros_args(params: dict[str, Any]) -> list[str]:
+    """``--ros-args -p name:=value ...``, values written so YAML reads them back exactly."""
+    out = ["--ros-args"]
+    for name, value in params.items():
+        out += ["-p", f"{name}:={json.dumps(value)}"]
+    return out
+
+
+@dataclass
+class Child:
+    """One node process."""
+
+    name: str
+    popen: subprocess.Popen[bytes]
+    log: Path
+    stopped: bool = False
+
+    def tail(self, lines: int = 12) -> str:
+        """The last lines the child printed."""
+        text = self.log.read_text(encoding="utf-8", errors="replace")
+        return "\n".join(text.splitlines()[-lines:])
+
+
+@dataclass
+class Children:
+    """The started node processes; stopped by PID, never by name."""
+
+    log_dir: Path
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, name: str, args: Sequence[str]) -> None:
+        """Start one child with its output in ``log_dir/<name>.log``."""
+        log = self.log_dir / f"{name}.log"
+        with log.open("wb") as out:
+            popen = subprocess.Popen(
+                list(args), stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )  # fmt: skip
+        self.children.append(Child(name, popen, log))
+
+    def failed(self) -> Child | None:
+        """A child that exited on its own, if any."""
+        return next(
+            (c for c in self.children if c.popen.poll() is not None and not c.stopped), None
+        )
+
+    def stop_all(self, grace: float = 5.0) -> dict[str, int]:
+        """SIGINT every child, then SIGTERM, then SIGKILL those that linger; exit codes."""
+        for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            alive = [c for c in self.children if c.popen.poll() is None]
+            for child in alive:
+                child.stopped = True
+                os.kill(child.popen.pid, sig)
+            deadline = time.monotonic() + wait
+            for child in alive:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        for child in self.children:
+            child.stopped = True
+        return {c.name: c.popen.wait() for c in self.children}
+
+
+def run_graph(
+    scenario_arg: str,
+    *,
+    single_process: bool = False,
+    t_end: float | None = None,
+    mode: str = "lockstep",
+    timeout: float = 600.0,
+    log_dir: Path | None = None,
+    executor_kind: str = "events",
+) -> tuple[dict[str, Any], Any]:
+    """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure."""
+    import rclpy
+    from rclpy.utilities import try_shutdown
+    from rclpy.context import Context
+
+    from wmr_tracking.observer import Observer
+    from wmr_tracking.ros.node_main import localhost_default, make_executor
+
+    localhost_default()
+    scenario_path = str(resolve_scenario(scenario_arg))
+    scenario = load_scenario(scenario_path)
+    end = scenario_end(scenario, t_end)
+    period_ns = scenario.sim.period_ns
+    end_ns = round(end * 1e9 / period_ns) * period_ns
+    context = Context()
+    rclpy.init(args=[], context=context)
+    children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
+    composed: list[Any] = []
+    executor = make_executor(executor_kind, context)
+    try:
+        observer = Observer(context)
+        if single_process:
+            composed = compose(context, scenario_path, end, mode)
+            for node in composed:
+                executor.add_node(node)
+        else:
+            for name in NODES:
+                args = [sys.executable, str(resolve_executable(name))]
+                children.start(
+                    name, args + ros_args(node_parameters(name, scenario_path, end, mode))
+                )
+        executor.add_node(observer)
+        wall0 = time.monotonic()
+        # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
+        while observer.last_ns < end_ns:
+            executor.spin_once(timeout_sec=0.05)
+            failed = children.failed()
+            if failed is not None:
+                raise RuntimeError(
+                    f"{failed.name} exited with code {failed.popen.returncode}; its last "
+                    f"output:\n{failed.tail()}"
+                )
+            if time.monotonic() - wall0 > timeout:
+                raise RuntimeError(
+                    f"timed out after {timeout:g} s at sim time "
+                    f"{max(observer.last_ns, 0) / 1e9:.3f} s of {end:g} s"
+                )
+        wall = time.monotonic() - wall0
+        settle = time.monotonic() + 0.3  # let the last messages in flight arrive
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.05)
+        series = observer.series(scenario)
+        missing = observer.missing_steps(period_ns, end_ns)
+        steps = end_ns // period_ns
+        results: dict[str, Any] = {
+            "scenario": scenario.name,
+            "graph": "single process" if single_process else "four processes",
+            "fuzzy_compensator": scenario.fuzzy.enabled,
+            "control_rate_hz": scenario.sim.control_rate,
+            "t_end_s": end_ns / 1e9,
+            "steps": steps,
+            "wall_s": wall,
+            "steps_per_s": steps / wall if wall > 0 else None,
+            "steps_missing": missing,
+            **tracking_metrics(series),
+        }
+        return results, series
+    finally:
+        codes = children.stop_all()
+        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+        if bad:
+            print(f"launcher: children exited with {bad}", file=sys.stderr)
+        for node in composed:
+            node.destroy_node()
+        executor.shutdown(timeout_sec=1.0)
+        try_shutdown(context=context)
+
+
+def compose(context: Any, scenario_path: str, t_end: float, mode: str) -> list[Any]:
+    """The four nodes in this process, with the parameters the launcher would pass."""
+    from rclpy.parameter import Parameter
+
+    from wmr_fcmac.node import FcmacNode
+    from wmr_fuzzy.node import FuzzyNode
+    from wmr_planner.node import PlannerNode
+    from wmr_sim.node import SimNode
+
+    factories = {
+        "planner_node": PlannerNode,
+        "fuzzy_node": FuzzyNode,
+        "fcmac_node": FcmacNode,
+        "sim_node": SimNode,
+    }
+    nodes = []
+    for name in NODES:
+        params = node_parameters(name, scenario_path, t_end, mode)
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        nodes.append(factories[name](context, parameter_overrides=overrides))
+    return nodes
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``launch/tracking.py``; the process exit code."""
+    parser = argparse.ArgumentParser(prog="tracking.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--scenario", default="fig9_a", help="scenario file or name (default fig9_a)"
+    )
+    parser.add_argument(
+        "--single-process", action="store_true", help="compose the four nodes in one process"
+    )
+    parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
+    parser.add_argument("--json", type=Path, help="write the metrics to this JSON file")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--timeout", type=float, default=600.0, help="wall-time limit [s]")
+    parser.add_argument(
+        "--log-dir", type=Path, help="where the nodes' logs go (default: a temp dir)"
+    )
+    args = parser.parse_args(argv)
+    import tempfile
+
+    log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="wmr-launch-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        results, _ = run_graph(
+            args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
+            timeout=args.timeout, log_dir=log_dir,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print("launcher: interrupted; stopped every node", file=sys.stderr)
+        return 130
+    except (RuntimeError, FileNotFoundError, ValueError) as err:
+        print(f"launcher: {err}\n(node logs in {log_dir})", file=sys.stderr)
+        return 1
+    print(format_table(results))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"metrics written to {args.json}")
+    return 0

@@ -1,0 +1,1 @@
+"""What the four nodes share: parameters from config dataclasses, messages, the main loop."""

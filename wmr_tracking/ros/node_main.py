@@ -1,0 +1,97 @@
+"""Start-up and shutdown shared by the four nodes.
+
+``run_nodes`` initializes rclpy, builds the node(s), spins them on one executor and
+turns SIGINT/SIGTERM into a clean exit 0. A configuration error at start prints one
+line naming the parameter and exits 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+import rclpy
+from rclpy.utilities import try_shutdown
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from wmr_tracking.composition import Scenario, load_scenario
+from wmr_tracking.config import build, config_dir, load_yaml
+from wmr_tracking.ros.params import ConfigError
+
+T = TypeVar("T")
+
+EXECUTORS = ("events", "single")
+
+
+def localhost_default() -> None:
+    """Keep DDS discovery on this machine unless the user chose otherwise."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+def make_executor(kind: str, context: Context) -> Any:
+    """Rclpy's EventsExecutor (the fastest here) or the SingleThreadedExecutor."""
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def node_options(cls: type[T], section: str) -> T:
+    """A node's options from its section of ``config/nodes.yaml``."""
+    path = config_dir() / "nodes.yaml"
+    data = load_yaml(path)
+    if section not in data:
+        raise ValueError(f"{path}: no section {section!r}")
+    return build(cls, data[section], f"{path} [{section}]")
+
+
+def declared_scenario(node: Node) -> Scenario:
+    """Declare the read-only ``scenario`` parameter and compose that scenario's configs."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    name = node.declare_parameter(
+        "scenario",
+        "",
+        ParameterDescriptor(
+            description="scenario file (path, or name in config/scenarios); empty: the defaults",
+            read_only=True,
+        ),
+    ).value
+    try:
+        return load_scenario(str(name) if name else None)
+    except (FileNotFoundError, ValueError) as err:
+        raise ConfigError(f"parameter scenario: {err}") from err
+
+
+def run_nodes(
+    factory: Callable[[Context], Sequence[Node]],
+    argv: Sequence[str] | None = None,
+    executor: str = "events",
+) -> int:
+    """Init rclpy, build the nodes, spin until SIGINT/SIGTERM; the process exit code."""
+    localhost_default()
+    context = Context()
+    rclpy.init(args=list(argv) if argv is not None else sys.argv, context=context)
+    nodes: Sequence[Node] = ()
+    try:
+        try:
+            nodes = factory(context)
+        except (ConfigError, ValueError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        spinner = make_executor(executor, context)
+        for node in nodes:
+            spinner.add_node(node)
+        spinner.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        try_shutdown(context=context)
+    return 0

@@ -1,0 +1,219 @@
+"""Config dataclasses as ROS parameters, one parameter per field.
+
+Each field of a component's frozen config becomes a parameter with a
+``ParameterDescriptor`` built from the field's ``FieldDoc`` (description with unit,
+range, read-only). Nested tuples travel as flat double arrays and are reshaped like
+the default. Values are validated twice: against the documented range here, and by
+the dataclass itself. A bad value at start raises ``ConfigError`` naming the
+parameter; a bad value at run time is rejected with the reason.
+
+``python -m wmr_tracking.ros.params`` prints the README's parameter tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Generic, TypeVar
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from wmr_tracking.fields import FieldDoc, field_doc
+
+C = TypeVar("C")
+
+_FLOAT_MAX = 1.7976931348623157e308
+
+
+class ConfigError(ValueError):
+    """A parameter value the config cannot take; the message names the parameter."""
+
+
+def _flatten(value: Any) -> list[float]:
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return [float(value)]
+    return [x for item in value for x in _flatten(item)]
+
+
+def _shape_like(flat: Sequence[float], template: Any) -> Any:
+    """Reshape ``flat`` like the nested tuple ``template`` (same leaf count)."""
+    values = iter(flat)
+
+    def build(node: Any) -> Any:
+        if isinstance(node, int | float) and not isinstance(node, bool):
+            return float(next(values))
+        return tuple(build(item) for item in node)
+
+    return build(template)
+
+
+def _is_exposed(value: Any) -> bool:
+    return not isinstance(value, Mapping)
+
+
+def to_parameter_value(value: Any) -> Any:
+    """The ROS parameter value of a config field value (None -> 0.0, tuples -> flat)."""
+    if value is None:
+        return 0.0
+    if isinstance(value, bool | int | float | str):
+        return value
+    return _flatten(value)
+
+
+def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:
+    """The ParameterDescriptor of a field: description, unit, range, read_only."""
+    text = doc.doc + (f" [{doc.unit}]" if doc.unit else "")
+    desc = ParameterDescriptor(name=name, description=text, read_only=doc.read_only)
+    desc.dynamic_typing = True
+    if doc.low is not None or doc.high is not None:
+        low = doc.low if doc.low is not None else -_FLOAT_MAX
+        high = doc.high if doc.high is not None else _FLOAT_MAX
+        if isinstance(value, int) and not isinstance(value, bool):
+            desc.integer_range = [
+                IntegerRange(
+                    from_value=int(max(low, -(2**62))), to_value=int(min(high, 2**62)), step=1
+                )
+            ]
+        elif isinstance(value, float) or value is None:
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=low, to_value=high, step=0.0)
+            ]
+    return desc
+
+
+def from_parameter_value(name: str, raw: Any, default: Any, doc: FieldDoc) -> Any:
+    """Convert a parameter value back to the field's type, checking the documented range."""
+    if isinstance(default, bool):
+        if not isinstance(raw, bool):
+            raise ConfigError(f"parameter {name} must be a bool, got {raw!r}")
+        return raw
+    if isinstance(default, str):
+        if not isinstance(raw, str):
+            raise ConfigError(f"parameter {name} must be a string, got {raw!r}")
+        return raw
+    if isinstance(default, int | float) or default is None:
+        if isinstance(raw, bool) or not isinstance(raw, int | float):
+            raise ConfigError(f"parameter {name} must be a number, got {raw!r}")
+        if isinstance(default, int) and not isinstance(raw, int):
+            raise ConfigError(f"parameter {name} must be an integer, got {raw!r}")
+        if isinstance(raw, float) and not math.isfinite(raw):
+            raise ConfigError(f"parameter {name} must be finite, got {raw!r}")
+        if (doc.low is not None and raw < doc.low) or (doc.high is not None and raw > doc.high):
+            raise ConfigError(f"parameter {name} must be in [{doc.low}, {doc.high}], got {raw!r}")
+        if default is None or isinstance(default, float):
+            return None if default is None and raw == 0 else float(raw)
+        return int(raw)
+    flat_default = _flatten(default)
+    if isinstance(raw, str) or not isinstance(raw, Sequence):
+        raise ConfigError(
+            f"parameter {name} must be a list of {len(flat_default)} numbers, got {raw!r}"
+        )
+    if len(raw) != len(flat_default):
+        raise ConfigError(
+            f"parameter {name} must have {len(flat_default)} numbers, got {len(raw)}: {list(raw)!r}"
+        )
+    for item in raw:
+        if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
+            raise ConfigError(f"parameter {name} must hold finite numbers, got {list(raw)!r}")
+    return _shape_like(list(raw), default)
+
+
+class ConfigParameters(Generic[C]):
+    """Declares a config's fields as parameters on ``node`` and keeps the config current.
+
+    ``config`` is the validated config after the node's overrides. At run time a new
+    value is first validated by the dataclass, then by ``check`` (which raises
+    ``ValueError`` to refuse it, e.g. an infeasible plan); refused values are rejected
+    with the reason. ``on_change`` is then called with the accepted config.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        defaults: C,
+        on_change: Callable[[C], None] | None = None,
+        prefix: str = "",
+        check: Callable[[C], None] | None = None,
+    ) -> None:
+        if not dataclasses.is_dataclass(defaults) or isinstance(defaults, type):
+            raise TypeError("defaults must be a dataclass instance")
+        self._node = node
+        self._prefix = prefix
+        self._on_change = on_change
+        self._check = check
+        self._fields = {
+            prefix + f.name: f
+            for f in dataclasses.fields(defaults)
+            if _is_exposed(getattr(defaults, f.name))
+        }
+        values: dict[str, Any] = {}
+        for name, field in self._fields.items():
+            default = getattr(defaults, field.name)
+            doc = field_doc(field)
+            try:
+                param = node.declare_parameter(
+                    name, to_parameter_value(default), descriptor(name, doc, default)
+                )
+            except Exception as err:  # rclpy raises several exception types here
+                raise ConfigError(f"parameter {name}: {err}") from err
+            values[field.name] = from_parameter_value(name, param.value, default, doc)
+        self._defaults = defaults
+        self.config: C = self._build(defaults, values)
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _build(self, base: C, values: Mapping[str, Any]) -> C:
+        try:
+            new: C = dataclasses.replace(base, **values)  # type: ignore[type-var]
+        except ValueError as err:
+            raise ConfigError(f"{self._prefix}{err}") from err
+        return new
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        mine = [p for p in params if p.name in self._fields]
+        if not mine:
+            return SetParametersResult(successful=True)
+        try:
+            values = {}
+            for p in mine:
+                field = self._fields[p.name]
+                doc = field_doc(field)
+                if doc.read_only:
+                    raise ConfigError(f"parameter {p.name} is read-only")
+                values[field.name] = from_parameter_value(
+                    p.name, p.value, getattr(self._defaults, field.name), doc
+                )
+            new = self._build(self.config, values)
+            if self._check is not None:
+                self._check(new)
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self.config = new
+        if self._on_change is not None:
+            self._on_change(new)
+        return SetParametersResult(successful=True)
+
+
+def parameter_table(cls: type, defaults: Any) -> str:
+    """A Markdown table of a config's parameters: name, default, unit, range, description."""
+    rows = [
+        "| parameter | default | unit | range | read-only | description |",
+        "|---|---|---|---|---|---|",
+    ]
+    for f in dataclasses.fields(cls):
+        value = getattr(defaults, f.name)
+        if not _is_exposed(value):
+            continue
+        doc = field_doc(f)
+        rng = "" if doc.low is None and doc.high is None else f"[{doc.low}, {doc.high}]"
+        shown = to_parameter_value(value)
+        ro = "yes" if doc.read_only else ""
+        rows.append(f"| `{f.name}` | `{shown}` | {doc.unit} | {rng} | {ro} | {doc.doc} |")
+    return "\n".join(rows)
