@@ -15,7 +15,9 @@ sim_node:
   mode: lockstep            # lockstep: step when the torque answering the last state arrives;
                             # realtime: step on a wall-clock timer, holding the last torque
   t_end: 0.0                # [s] stop stepping at this sim time (0: never)
-  torque_timeout: 0.5       # [s] wall time: lockstep steps on with zero torque, realtime zeroes a stale torque
+  torque_timeout: 0.1       # [s] wall time: in realtime, an older torque is replaced by zero
+  answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque
+  wait_for_subscribers: [0, 0]  # lockstep: hold the first state until (odom, joint_states) have this many readers
   startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
   frame_id: odom
   child_frame_id: base_link

@@ -53,7 +53,9 @@ from wmr_tracking.ros.node_main import declared_scenario, node_options, run_node
 from wmr_tracking.ros.params import ConfigParameters
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
+# yet, since reliable KEEP_LAST has no flow control.
+STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 @dataclass(frozen=True)
@@ -88,7 +90,7 @@ class FcmacNode(Node):
         self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
         self.controller = Fcmac(self._fcmac.config, self.model)
         self.state: FcmacState = self.controller.initial_state()
-        self.plan = PlanHolder(self.get_logger())
+        self.plan = PlanHolder(self.get_logger(), self.period_ns)
         self._odom: dict[int, tuple[float, float]] = {}
         self._joints: dict[int, tuple[float, float]] = {}
         self._cmd: dict[int, tuple[float, float]] = {}
@@ -164,18 +166,14 @@ class FcmacNode(Node):
         cmd = self._cmd.get(ns) if self._options.config.use_stamped else self._latest_cmd
         if odom is None or joints is None or cmd is None:
             return
-        reference = self.plan.reference
-        if reference is None:
+        r = self.plan.at(ns)
+        if r is None:
             self.get_logger().warn("no plan yet: not answering", throttle_duration_sec=5.0)
             return
         self._forget_up_to(ns)
         theta, dtheta = odom
         self._theta = theta if self._theta is None else unwrap_towards(theta, self._theta)
-        r = reference.evaluate(ns / 1e9)
-        ref = PlanPoint(
-            float(r.s[0]), float(r.theta[0]), float(r.v[0]), float(r.omega[0]),
-            float(r.dv[0]), float(r.domega[0]),
-        )  # fmt: skip
+        ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
         obs = Observation(joints[0], joints[1], self._theta, dtheta)
         tau, self.state, info = self.controller.step(
             self.state, obs, ref, cmd, self.period_ns / 1e9
@@ -205,8 +203,11 @@ class FcmacNode(Node):
             self.pub_tau.publish(msgs.torques(0.0, 0.0))
 
     def _watchdog(self) -> None:
+        # Stale means no new odometry since the last answer; while an odometry message
+        # waits for its cmd_vel or joint_states, the delay is ours, not the sim's.
+        waiting_for_odom = not self._odom
         stale = time.monotonic() - self._odom_wall
-        if self._active and stale > self._options.config.odom_timeout:
+        if self._active and waiting_for_odom and stale > self._options.config.odom_timeout:
             self.get_logger().warn(
                 f"odometry stale for {stale:.2f} s: publishing zero torque",
                 throttle_duration_sec=2.0,

@@ -31,7 +31,9 @@ from wmr_tracking.ros.node_main import declared_scenario, node_options, run_node
 from wmr_tracking.ros.params import ConfigParameters
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
+# yet, since reliable KEEP_LAST has no flow control.
+STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,7 @@ class FuzzyNode(Node):
         self._fuzzy = ConfigParameters(self, scenario.fuzzy, self._on_fuzzy_change)
         self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
         self.compensator = FuzzyCompensator(self._fuzzy.config)
-        self.plan = PlanHolder(self.get_logger())
+        self.plan = PlanHolder(self.get_logger(), scenario.sim.period_ns)
         self.last_ns = -1
         self.steps = 0
         stamped = self._options.config.use_stamped
@@ -72,8 +74,7 @@ class FuzzyNode(Node):
         self.compensator = FuzzyCompensator(cfg)
 
     def _on_odom(self, msg: Odometry) -> None:
-        reference = self.plan.reference
-        if reference is None:
+        if self.plan.reference is None:
             self.get_logger().warn("no plan yet: not publishing cmd_vel", throttle_duration_sec=5.0)
             return
         try:
@@ -89,12 +90,12 @@ class FuzzyNode(Node):
             )
             return
         self.last_ns = ns
-        r = reference.evaluate(ns / 1e9)
+        ref = self.plan.at(ns)
+        if ref is None:
+            return
+        x_d, y_d, theta_d, v_d, w_d = ref[:5]
         v_c, w_c, error, dv, dw = self.compensator.compensate(
-            (x, y, theta),
-            (float(r.x[0]), float(r.y[0]), float(r.theta[0])),
-            float(r.v[0]),
-            float(r.omega[0]),
+            (x, y, theta), (x_d, y_d, theta_d), v_d, w_d
         )
         if self._options.config.use_stamped:
             self.pub_cmd.publish(msgs.twist_stamped(ns, v_c, w_c))

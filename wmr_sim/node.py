@@ -5,9 +5,10 @@ Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m). Pub
 position, velocity, and the effort applied over the last step) and ``/clock``.
 
 lockstep: publish the state at t_k, wait for the torque that answers it, integrate to
-t_{k+1}. Deterministic. Until the first answer the first state is re-published every
-``startup_retry`` s; later, without an answer for ``torque_timeout`` s, it steps on
-with zero torque (so that the graph survives a controller restart).
+t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers``
+readers are matched, and re-published every ``startup_retry`` s until answered; later,
+without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
+graph survives a controller restart).
 realtime: step on a wall-clock timer at ``control_rate``, holding the last torque; a
 torque older than ``torque_timeout`` is replaced by zero, with a warning.
 """
@@ -36,7 +37,9 @@ from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters
 
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
+# yet, since reliable KEEP_LAST has no flow control.
+STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 MODES = ("lockstep", "realtime")
 
 
@@ -47,7 +50,20 @@ class SimNodeOptions:
     mode: str = spec("lockstep or realtime", read_only=True)
     t_end: float = spec("stop stepping at this sim time; 0: never", "s", low=0.0, high=1e9)
     torque_timeout: float = spec(
-        "wall time before a missing/stale torque counts as zero", "s", low=1e-3, high=3600.0
+        "realtime: wall time after which the last torque is replaced by zero",
+        "s",
+        low=1e-3,
+        high=3600.0,
+    )
+    answer_timeout: float = spec(
+        "lockstep: wall time without an answer before stepping with zero torque",
+        "s",
+        low=1e-3,
+        high=3600.0,
+    )
+    wait_for_subscribers: tuple[float, float] = spec(
+        "lockstep: publish the first state only when odom and joint_states have at least "
+        "this many subscribers, (odom, joint_states) (the launcher counts its observer too)"
     )
     startup_retry: float = spec(
         "wall time between re-publications of the first state", "s", low=1e-3, high=60.0
@@ -61,7 +77,12 @@ class SimNodeOptions:
         checks.one_of("mode", self.mode, MODES)
         checks.nonnegative("t_end", self.t_end)
         checks.positive("torque_timeout", self.torque_timeout)
+        checks.positive("answer_timeout", self.answer_timeout)
         checks.positive("startup_retry", self.startup_retry)
+        wait = checks.vector("wait_for_subscribers", self.wait_for_subscribers, 2)
+        if any(n < 0 or n != int(n) for n in wait):
+            raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")
+        object.__setattr__(self, "wait_for_subscribers", wait)
         for name in ("frame_id", "child_frame_id", "left_joint", "right_joint"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"{name} must be a non-empty string, got {getattr(self, name)!r}")
@@ -95,7 +116,6 @@ class SimNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.options.mode == "lockstep":
             self.create_timer(0.05, self._watchdog, clock=steady)
-            self._publish_state()
         else:
             self.create_timer(self.period_ns / 1e9, self._realtime_tick, clock=steady)
         self.get_logger().info(
@@ -175,13 +195,23 @@ class SimNode(Node):
             return
         waited = time.monotonic() - self._published_wall
         if not self._answered_once:
-            if waited >= self.options.startup_retry:
+            wanted = tuple(int(n) for n in self.options.wait_for_subscribers)
+            have = (
+                self.pub_odom.get_subscription_count(),
+                self.pub_joints.get_subscription_count(),
+            )
+            if have[0] < wanted[0] or have[1] < wanted[1]:
+                self.get_logger().info(
+                    f"waiting for subscribers of (odom, joint_states): {have} of {wanted}",
+                    throttle_duration_sec=5.0,
+                )
+            elif waited >= self.options.startup_retry:
                 self.get_logger().info(
                     "waiting for the first wheel_torques (are fuzzy_node and fcmac_node up?)",
                     throttle_duration_sec=5.0,
                 )
                 self._publish_state()
-        elif waited >= self.options.torque_timeout:
+        elif waited >= self.options.answer_timeout:
             self.get_logger().warn(
                 f"no wheel_torques for {waited:.2f} s at t = {self.t_ns / 1e9:.3f} s: "
                 "stepping with zero torque",

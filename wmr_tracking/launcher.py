@@ -68,7 +68,8 @@ def node_parameters(node: str, scenario_path: str, t_end: float, mode: str) -> d
     """The parameters the launcher gives ``node``."""
     params: dict[str, Any] = {"scenario": scenario_path}
     if node == "sim_node":
-        params.update(t_end=t_end, mode=mode)
+        # odom: fuzzy_node, fcmac_node, the observer; joint_states: fcmac_node, the observer
+        params.update(t_end=t_end, mode=mode, wait_for_subscribers=[3.0, 2.0])
     else:
         params["use_sim_time"] = True
     return params
@@ -80,6 +81,19 @@ def ros_args(params: dict[str, Any]) -> list[str]:
     for name, value in params.items():
         out += ["-p", f"{name}:={json.dumps(value)}"]
     return out
+
+
+# Runs in the child before it becomes the node: asks Linux to send it SIGTERM when the
+# launcher dies, however it dies, then execs the node (preexec_fn is unsafe once DDS
+# threads exist in the launcher).
+_DIE_WITH_PARENT = """
+import ctypes, os, signal, sys
+try:
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+except (OSError, AttributeError):
+    pass
+os.execv(sys.argv[1], sys.argv[1:])
+"""
 
 
 @dataclass
@@ -109,7 +123,8 @@ class Children:
         log = self.log_dir / f"{name}.log"
         with log.open("wb") as out:
             popen = subprocess.Popen(
-                list(args), stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                [sys.executable, "-c", _DIE_WITH_PARENT, *args],
+                stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                 start_new_session=True,
             )  # fmt: skip
         self.children.append(Child(name, popen, log))
@@ -148,8 +163,8 @@ def run_graph(
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure."""
     import rclpy
-    from rclpy.utilities import try_shutdown
     from rclpy.context import Context
+    from rclpy.utilities import try_shutdown
 
     from wmr_tracking.observer import Observer
     from wmr_tracking.ros.node_main import localhost_default, make_executor
@@ -164,24 +179,37 @@ def run_graph(
     rclpy.init(args=[], context=context)
     children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
     composed: list[Any] = []
-    executor = make_executor(executor_kind, context)
+    # With four processes the launcher only observes; its own EventsExecutor was seen to
+    # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe.
+    executor = make_executor(executor_kind if single_process else "single", context)
     try:
         observer = Observer(context)
         if single_process:
             composed = compose(context, scenario_path, end, mode)
             for node in composed:
                 executor.add_node(node)
-        else:
+        executor.add_node(observer)
+        if not single_process:
+            os.environ["WMR_EXECUTOR"] = executor_kind
             for name in NODES:
+                if name == "sim_node":
+                    # the sim starts the clock: first let the observer match cmd_vel
+                    _spin_until(
+                        executor, lambda: observer.count_publishers("cmd_vel") > 0, children, 60.0
+                    )
                 args = [sys.executable, str(resolve_executable(name))]
                 children.start(
                     name, args + ros_args(node_parameters(name, scenario_path, end, mode))
                 )
-        executor.add_node(observer)
         wall0 = time.monotonic()
         # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
+        next_check = 0.0
         while observer.last_ns < end_ns:
             executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now < next_check:
+                continue
+            next_check = now + 0.05
             failed = children.failed()
             if failed is not None:
                 raise RuntimeError(
@@ -200,6 +228,7 @@ def run_graph(
         series = observer.series(scenario)
         missing = observer.missing_steps(period_ns, end_ns)
         steps = end_ns // period_ns
+        stepping = observer.last_step_wall - (observer.first_step_wall or wall0)
         results: dict[str, Any] = {
             "scenario": scenario.name,
             "graph": "single process" if single_process else "four processes",
@@ -208,7 +237,7 @@ def run_graph(
             "t_end_s": end_ns / 1e9,
             "steps": steps,
             "wall_s": wall,
-            "steps_per_s": steps / wall if wall > 0 else None,
+            "steps_per_s": (steps - 1) / stepping if stepping > 0 else None,
             "steps_missing": missing,
             **tracking_metrics(series),
         }
@@ -222,6 +251,21 @@ def run_graph(
             node.destroy_node()
         executor.shutdown(timeout_sec=1.0)
         try_shutdown(context=context)
+
+
+def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -> None:
+    """Spin until ``ready()`` holds; RuntimeError if a child fails or ``timeout`` [s] passes."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        executor.spin_once(timeout_sec=0.05)
+        failed = children.failed()
+        if failed is not None:
+            raise RuntimeError(
+                f"{failed.name} exited with code {failed.popen.returncode}; its last output:\n"
+                f"{failed.tail()}"
+            )
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the graph did not come up within {timeout:g} s")
 
 
 def compose(context: Any, scenario_path: str, t_end: float, mode: str) -> list[Any]:
@@ -247,6 +291,10 @@ def compose(context: Any, scenario_path: str, t_end: float, mode: str) -> list[A
     return nodes
 
 
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``launch/tracking.py``; the process exit code."""
     parser = argparse.ArgumentParser(prog="tracking.py", description=__doc__.split("\n\n")[0])
@@ -263,15 +311,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--log-dir", type=Path, help="where the nodes' logs go (default: a temp dir)"
     )
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default="events",
+        help="rclpy executor of every node: EventsExecutor (default, fastest) or SingleThreaded",
+    )
     args = parser.parse_args(argv)
     import tempfile
+
+    # SIGTERM (e.g. from `timeout`) must run the clean-up that stops the children too
+    signal.signal(signal.SIGTERM, _raise_interrupt)
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="wmr-launch-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     try:
         results, _ = run_graph(
             args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
-            timeout=args.timeout, log_dir=log_dir,
+            timeout=args.timeout, log_dir=log_dir, executor_kind=args.executor,
         )  # fmt: skip
     except KeyboardInterrupt:
         print("launcher: interrupted; stopped every node", file=sys.stderr)

@@ -3,10 +3,14 @@
 It subscribes ``odom``, ``joint_states``, ``cmd_vel``, ``plan`` and the FCMAC's
 ``fcmac/fhat`` and ``fcmac/E_hat``, keyed by the messages' stamps (sim time). The
 torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1}.
+The per-step topics are taken raw and deserialized at the end, so that observing
+costs the loop as little as possible.
 """
 
 from __future__ import annotations
 
+import struct
+import time
 from itertools import pairwise
 
 import numpy as np
@@ -15,6 +19,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
@@ -25,24 +30,59 @@ from wmr_tracking.series import TrackingSeries
 OBSERVER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def header_stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] of a serialized message that starts with std_msgs/Header."""
+    little = data[1] & 1
+    sec, nanosec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
 class Observer(Node):
     """Collects one run's messages; ``series()`` assembles them on the odometry stamps."""
 
     def __init__(self, context: Context | None = None, name: str = "wmr_observer") -> None:
         super().__init__(name, context=context)
         self.plan = PlanHolder(self.get_logger())
+        self._raw: dict[str, list[bytes]] = {"odom": [], "joints": [], "cmd": []}
         self.odom: dict[int, tuple[float, float, float, float]] = {}
         self.joints: dict[int, tuple[float, float, float, float]] = {}
         self.cmd: dict[int, tuple[float, float]] = {}
         self.fhat: dict[int, tuple[float, float]] = {}
         self.E: dict[int, tuple[float, float]] = {}
         self.last_ns = -1
+        self.first_step_wall: float | None = None  # wall time of the state at t_1
+        self.last_step_wall = 0.0  # wall time of the newest state
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, OBSERVER_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joints, OBSERVER_QOS)
-        self.create_subscription(TwistStamped, "cmd_vel", self._on_cmd, OBSERVER_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom_raw, OBSERVER_QOS, raw=True)
+        self.create_subscription(
+            JointState, "joint_states", self._raw["joints"].append, OBSERVER_QOS, raw=True
+        )
+        self.create_subscription(
+            TwistStamped, "cmd_vel", self._raw["cmd"].append, OBSERVER_QOS, raw=True
+        )
         self.create_subscription(Vector3Stamped, "fcmac/fhat", self._on_fhat, OBSERVER_QOS)
         self.create_subscription(Vector3Stamped, "fcmac/E_hat", self._on_E, OBSERVER_QOS)
+
+    def _on_odom_raw(self, data: bytes) -> None:
+        self._raw["odom"].append(data)
+        ns = header_stamp_ns(data)
+        now = time.monotonic()
+        if ns > 0 and self.first_step_wall is None:
+            self.first_step_wall = now
+        if ns > self.last_ns:
+            self.last_ns = ns
+            self.last_step_wall = now
+
+    def decode(self) -> None:
+        """Deserialize the raw messages taken so far into the stamp-keyed tables."""
+        for data in self._raw["odom"]:
+            self._on_odom(deserialize_message(data, Odometry))
+        for data in self._raw["joints"]:
+            self._on_joints(deserialize_message(data, JointState))
+        for data in self._raw["cmd"]:
+            self._on_cmd(deserialize_message(data, TwistStamped))
+        for raw in self._raw.values():
+            raw.clear()
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -50,7 +90,6 @@ class Observer(Node):
         except ValueError:
             return
         self.odom[ns] = (x, y, theta, dtheta)
-        self.last_ns = max(self.last_ns, ns)
 
     def _on_joints(self, msg: JointState) -> None:
         if len(msg.position) < 1 or len(msg.velocity) < 1 or len(msg.effort) < 2:
@@ -69,6 +108,7 @@ class Observer(Node):
 
     def missing_steps(self, period_ns: int, end_ns: int) -> int:
         """How many control steps in [0, end) lack odometry, joints or a command."""
+        self.decode()
         wanted = range(0, end_ns, period_ns)
         return sum(
             1 for ns in wanted if ns not in self.odom or ns not in self.joints or ns not in self.cmd
@@ -76,6 +116,7 @@ class Observer(Node):
 
     def series(self, scenario: Scenario) -> TrackingSeries:
         """The run on the stamps that have odometry, joints and a command (and a next joint)."""
+        self.decode()
         reference = self.plan.reference
         if reference is None:
             raise ValueError("no plan was received")

@@ -13,10 +13,10 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 import rclpy
-from rclpy.utilities import try_shutdown
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import try_shutdown
 
 from wmr_tracking.composition import Scenario, load_scenario
 from wmr_tracking.config import build, config_dir, load_yaml
@@ -71,10 +71,20 @@ def declared_scenario(node: Node) -> Scenario:
 def run_nodes(
     factory: Callable[[Context], Sequence[Node]],
     argv: Sequence[str] | None = None,
-    executor: str = "events",
+    executor: str | None = None,
 ) -> int:
-    """Init rclpy, build the nodes, spin until SIGINT/SIGTERM; the process exit code."""
+    """Init rclpy, build the nodes, spin until SIGINT/SIGTERM; the process exit code.
+
+    The executor is ``executor``, else ``$WMR_EXECUTOR`` (events or single), else events.
+    """
     localhost_default()
+    executor = executor or os.environ.get("WMR_EXECUTOR", "events")
+    if executor not in EXECUTORS:
+        print(
+            f"error: WMR_EXECUTOR must be one of {list(EXECUTORS)}, got {executor!r}",
+            file=sys.stderr,
+        )
+        return 2
     context = Context()
     rclpy.init(args=list(argv) if argv is not None else sys.argv, context=context)
     nodes: Sequence[Node] = ()
@@ -87,7 +97,10 @@ def run_nodes(
         spinner = make_executor(executor, context)
         for node in nodes:
             spinner.add_node(node)
-        spinner.spin()
+        # spin_once in a loop: this build's EventsExecutor.spin() can stall without
+        # delivering (seen with a transient_local Path from another process)
+        while context.ok():
+            spinner.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,7 +1,13 @@
-"""The reference as a node holds it: rebuilt from each accepted ``plan`` message."""
+"""The reference as a node holds it: rebuilt from each accepted ``plan`` message.
+
+When the control period is known, the reference is tabulated once on the control grid
+t_k = k·period (the same vectorized evaluation as the headless runner), so a control
+step looks its reference up instead of evaluating splines.
+"""
 
 from __future__ import annotations
 
+import numpy as np
 from nav_msgs.msg import Path
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -13,14 +19,19 @@ PLAN_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 
+FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
+RefPoint = tuple[float, float, float, float, float, float, float, float]
+
 
 class PlanHolder:
     """Keeps the last valid reference; a bad Path is logged and the old one kept."""
 
-    def __init__(self, logger: RcutilsLogger) -> None:
+    def __init__(self, logger: RcutilsLogger, period_ns: int | None = None) -> None:
         self.logger = logger
+        self.period_ns = period_ns
         self.reference: Reference | None = None
         self.plans_received = 0
+        self._table: list[RefPoint] = []
 
     def on_plan(self, msg: Path) -> None:
         """Subscription callback for ``plan``."""
@@ -33,7 +44,31 @@ class PlanHolder:
         replaced = self.reference is not None
         self.reference = reference
         self.plans_received += 1
+        self._table = self._tabulate(reference)
         self.logger.info(
             f"{'replaced the' if replaced else 'got a'} plan: {len(msg.poses)} poses, "
             f"t = {reference.t0:.3f} … {reference.t1:.3f} s"
         )
+
+    def _tabulate(self, reference: Reference) -> list[RefPoint]:
+        if not self.period_ns:
+            return []
+        count = int(reference.t1 * 1e9) // self.period_ns + 2
+        grid = (np.arange(count, dtype=np.int64) * self.period_ns) / 1e9
+        sample = reference.evaluate(grid)
+        columns = [getattr(sample, name).tolist() for name in FIELDS]
+        return list(zip(*columns, strict=True))
+
+    def at(self, ns: int) -> RefPoint | None:
+        """(x, y, θ, v, ω, v̇, ω̇, s) of the reference at ``ns``, or None without a plan."""
+        if self.reference is None:
+            return None
+        if self.period_ns and ns % self.period_ns == 0:
+            k = ns // self.period_ns
+            if 0 <= k < len(self._table):
+                return self._table[k]
+        r = self.reference.evaluate(ns / 1e9)
+        return (
+            float(r.x[0]), float(r.y[0]), float(r.theta[0]), float(r.v[0]),
+            float(r.omega[0]), float(r.dv[0]), float(r.domega[0]), float(r.s[0]),
+        )  # fmt: skip

@@ -1,0 +1,211 @@
+"""The recorder node: raw subscriptions to the graph's topics, written into a bag.
+
+Every ``discovery_period_s`` the node looks at the graph (``get_topic_names_and_types``)
+and subscribes to each wanted topic that has a publisher, with the type the graph gives
+and ``raw=True``. The subscription QoS is rosbag2's adaptation to the publishers' offers
+(``get_publishers_info_by_topic``): reliable if all are, transient local if all are,
+so a latched message published before the recorder started is still captured. The
+offered profiles and the type hash go into the bag. Each message is stored with its
+receive time from the middleware (``received_timestamp``) [ns since the epoch].
+
+:func:`record` spins the node until told to stop, then drains what the middleware has
+already received, and finalizes the bag.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from functools import partial
+from typing import Any
+
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+from wmr_tracking.bag.qos import Durability, Reliability, adapt_request_to_offers
+from wmr_tracking.bag.ros_common import (
+    UnknownTypeError,
+    absolute_topic,
+    from_rclpy_qos,
+    is_hidden,
+    message_class,
+    node_logger,
+    to_rclpy_qos,
+)
+from wmr_tracking.bag.storage import BagWriteError, BagWriter, find_message_definition
+
+DISCOVERY_PERIOD_S = 0.5
+"""How often the graph is polled for new topics [s]."""
+
+SUBSCRIPTION_DEPTH = 1000
+"""History depth of each subscription [messages]; discovery does not carry the publishers'."""
+
+DRAIN_TIMEOUT_S = 5.0
+"""Longest time spent, after a stop, taking messages the middleware already holds [s]."""
+
+_IDLE_WAIT_S = 0.05
+
+
+class BagRecorder(Node):
+    """A node that records ``topics`` (all non-hidden topics if None) into ``writer``."""
+
+    def __init__(
+        self,
+        writer: BagWriter,
+        topics: Sequence[str] | None,
+        *,
+        context: Context | None = None,
+        discovery_period_s: float = DISCOVERY_PERIOD_S,
+        depth: int = SUBSCRIPTION_DEPTH,
+        node_name: str = "bag_recorder",
+    ) -> None:
+        super().__init__(node_name, context=context)
+        self._writer = writer
+        self._wanted = None if topics is None else {absolute_topic(t) for t in topics}
+        self._depth = depth
+        self._subscriptions_by_topic: dict[str, Subscription] = {}
+        self._ignored: set[str] = set()
+        self.received = 0
+        """Messages received (and written) so far."""
+        self.failure: BagWriteError | None = None
+        """The write error that stopped the recording, if any."""
+        self._log = node_logger(self)
+        self._timer = self.create_timer(discovery_period_s, self.discover)
+        self.discover()
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """The topics subscribed to so far."""
+        return list(self._subscriptions_by_topic)
+
+    @property
+    def missing_topics(self) -> list[str]:
+        """The topics asked for that are not recorded (yet): no publisher, or unusable."""
+        return sorted((self._wanted or set()) - set(self._subscriptions_by_topic))
+
+    def _wants(self, topic: str) -> bool:
+        if topic in self._subscriptions_by_topic or topic in self._ignored:
+            return False
+        if self._wanted is None:
+            return not is_hidden(topic)
+        return topic in self._wanted
+
+    def discover(self) -> None:
+        """Subscribe to each wanted topic that has appeared and has a publisher."""
+        if self.failure is not None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if not self._wants(topic):
+                continue
+            if len(types) != 1:
+                self._log.warning(
+                    f"not recording {topic}: it has several types ({', '.join(types)})"
+                )
+                self._ignored.add(topic)
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:  # without a publisher there is no QoS to match yet
+                self._subscribe(topic, types[0], infos)
+
+    def _subscribe(self, topic: str, type_name: str, infos: Sequence[Any]) -> None:
+        try:
+            cls = message_class(type_name)
+        except UnknownTypeError as exc:
+            self._log.warning(f"not recording {topic}: {exc}")
+            self._ignored.add(topic)
+            return
+        offers = [from_rclpy_qos(info.qos_profile) for info in infos]
+        request = adapt_request_to_offers(offers, self._depth)
+        if request.reliability != Reliability.RELIABLE and any(
+            o.reliability == Reliability.RELIABLE for o in offers
+        ):
+            self._log.warning(
+                f"{topic}: some publishers are best effort, so it is recorded best effort"
+            )
+        if request.durability != Durability.TRANSIENT_LOCAL and any(
+            o.durability == Durability.TRANSIENT_LOCAL for o in offers
+        ):
+            self._log.warning(
+                f"{topic}: not all publishers are transient local, so it is recorded "
+                "volatile and earlier latched messages are not captured"
+            )
+        hashes = {str(info.topic_type_hash) for info in infos} - {"INVALID"}
+        if len(hashes) > 1:
+            self._log.warning(f"{topic}: publishers disagree on the type hash; using one")
+        if not hashes and not find_message_definition(type_name).type_hash:
+            self._log.warning(f"not recording {topic}: the type hash of {type_name} is unknown")
+            self._ignored.add(topic)
+            return
+        try:
+            self._writer.add_topic(
+                topic, type_name, offered_qos=offers, type_hash=min(hashes, default="")
+            )
+        except BagWriteError as exc:
+            self.failure = exc
+            return
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, partial(self._on_message, topic), to_rclpy_qos(request), raw=True
+        )
+        self._log.info(
+            f"recording {topic} [{type_name}] {request.reliability.yaml_name}, "
+            f"{request.durability.yaml_name}"
+        )
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+        if self.failure is not None:
+            return
+        stamp = info.get("received_timestamp") or time.time_ns()
+        try:
+            self._writer.write(topic, data, int(stamp))
+        except BagWriteError as exc:
+            self.failure = exc
+            return
+        self.received += 1
+
+    def stop_discovery(self) -> None:
+        """Stop polling the graph (before draining)."""
+        self._timer.cancel()  # type: ignore[no-untyped-call, unused-ignore]
+
+
+def drain(executor: SingleThreadedExecutor, recorder: BagRecorder, timeout_s: float) -> None:
+    """Take every message already received until none is left or ``timeout_s`` [s] passed."""
+    recorder.stop_discovery()
+    deadline = time.monotonic() + timeout_s
+    idle = 0
+    while idle < 2 and time.monotonic() < deadline and recorder.failure is None:
+        before = recorder.received
+        executor.spin_once(timeout_sec=_IDLE_WAIT_S)
+        idle = idle + 1 if recorder.received == before else 0
+
+
+def record(
+    writer: BagWriter,
+    topics: Sequence[str] | None,
+    *,
+    context: Context,
+    should_stop: Callable[[], bool],
+    discovery_period_s: float = DISCOVERY_PERIOD_S,
+) -> BagRecorder:
+    """Record until ``should_stop()``; drain, then finalize the bag.
+
+    Returns the (destroyed) node for its counts. Raises the :class:`BagWriteError` that
+    stopped the recording, after which the bag is left unfinished.
+    """
+    recorder = BagRecorder(writer, topics, context=context, discovery_period_s=discovery_period_s)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    try:
+        while not should_stop() and recorder.failure is None and context.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if context.ok():
+            drain(executor, recorder, DRAIN_TIMEOUT_S)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
+    if recorder.failure is not None:
+        writer.abort()
+        raise recorder.failure
+    writer.close()
+    return recorder
