@@ -9,6 +9,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 # The PyPI ROS wheels install their ament index into the venv, but do not set this.
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
+# One BLAS thread per process: the planner's SLSQP slows down 3-10x when BLAS threads
+# compete for the 2 cores with the nodes.
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: venv install test lint demo bench lock clean
 

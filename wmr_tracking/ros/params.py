@@ -215,5 +215,34 @@ def parameter_table(cls: type, defaults: Any) -> str:
         rng = "" if doc.low is None and doc.high is None else f"[{doc.low}, {doc.high}]"
         shown = to_parameter_value(value)
         ro = "yes" if doc.read_only else ""
-        rows.append(f"| `{f.name}` | `{shown}` | {doc.unit} | {rng} | {ro} | {doc.doc} |")
+        text = doc.doc.replace("|", "\\|")
+        rows.append(f"| `{f.name}` | `{shown}` | {doc.unit} | {rng} | {ro} | {text} |")
     return "\n".join(rows)
+
+
+def main() -> None:
+    """Print every node's parameters as Markdown (the README's tables)."""
+    from wmr_fcmac.node import FcmacNodeOptions
+    from wmr_fuzzy.node import FuzzyNodeOptions
+    from wmr_planner.node import PlannerNodeOptions
+    from wmr_sim.node import SimNodeOptions
+    from wmr_tracking.composition import load_scenario
+    from wmr_tracking.ros.node_main import node_options
+
+    scenario = load_scenario(None)
+    nodes: list[tuple[str, list[Any]]] = [
+        ("planner_node", [scenario.planner, node_options(PlannerNodeOptions, "planner_node")]),
+        ("fuzzy_node", [scenario.fuzzy, node_options(FuzzyNodeOptions, "fuzzy_node")]),
+        ("fcmac_node", [scenario.fcmac, node_options(FcmacNodeOptions, "fcmac_node")]),
+        ("sim_node", [scenario.sim, node_options(SimNodeOptions, "sim_node")]),
+    ]
+    for name, configs in nodes:
+        print(f"#### {name}\n")
+        print("Every node also has `scenario` (read-only; a file or a name in config/scenarios).\n")
+        for cfg in configs:
+            print(parameter_table(type(cfg), cfg))
+            print()
+
+
+if __name__ == "__main__":
+    main()
