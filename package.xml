@@ -24,11 +24,13 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI), for which
+       rosdistro has no rosdep key: `pip install rosbags` (pinned in requirements.lock). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-mypy</test_depend>
+  <test_depend>ament_index_python</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -62,6 +62,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 
 def main() -> int:
+    """Run the cases, write the JSON, print the table; the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", type=Path, default=Path("results/cases.json"))
     parser.add_argument("--jobs", type=int, default=2)
