@@ -17,6 +17,7 @@ from typing import Any
 
 CASES = (
     "case_I", "case_II", "case_III", "case_IV", "case_V_sgn", "case_V_sat", "fig9_a", "fig9_b",
+    "case_V_sgn_gamma_e_10", "case_V_sat_gamma_e_10",
 )  # fmt: skip
 
 
