@@ -1,0 +1,90 @@
+"""Config fields <-> ROS parameters: descriptors, conversions, every refusal."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wmr_fcmac.controller import FcmacConfig
+from wmr_tracking.composition import load_scenario
+from wmr_tracking.convert import quaternion_to_yaw, unwrap_towards, yaw_to_quaternion
+from wmr_tracking.fields import FieldDoc
+from wmr_tracking.ros.params import (
+    ConfigError,
+    descriptor,
+    from_parameter_value,
+    parameter_table,
+    to_parameter_value,
+)
+
+DOC = FieldDoc("a gain", "1/s", low=0.0, high=10.0)
+
+
+def test_values_travel_flat_and_come_back_shaped() -> None:
+    gains = ((200.0, 30.0), (150.0, 20.0))
+    flat = to_parameter_value(gains)
+    assert flat == [200.0, 30.0, 150.0, 20.0]
+    assert from_parameter_value("gains", flat, gains, FieldDoc("g")) == gains
+    assert to_parameter_value(None) == 0.0
+    assert from_parameter_value("I_p", 0.0, None, FieldDoc("i", low=0.0)) is None
+    assert from_parameter_value("I_p", 3.5, None, FieldDoc("i", low=0.0)) == 3.5
+    # an int given on the command line (-p x:=2) is accepted for a float field
+    assert from_parameter_value("x", 2, 1.0, DOC) == 2.0
+    assert isinstance(from_parameter_value("x", 2, 1.0, DOC), float)
+
+
+@pytest.mark.parametrize(
+    ("raw", "default", "match"),
+    [
+        (11.0, 1.0, r"parameter x must be in \[0.0, 10.0\], got 11.0"),
+        (-1, 1.0, r"must be in \[0.0, 10.0\], got -1"),
+        (math.nan, 1.0, "parameter x must be finite, got nan"),
+        ("1", 1.0, "parameter x must be a number, got '1'"),
+        (True, 1.0, "parameter x must be a number, got True"),
+        (1.5, 1, "parameter x must be an integer, got 1.5"),
+        (1, True, "parameter x must be a bool, got 1"),
+        (3, "min", "parameter x must be a string, got 3"),
+        ([1.0], (1.0, 2.0), r"parameter x must have 2 numbers, got 1: \[1.0\]"),
+        ("ab", (1.0, 2.0), "parameter x must be a list of 2 numbers, got 'ab'"),
+        ([1.0, math.inf], (1.0, 2.0), r"parameter x must hold finite numbers, got \[1.0, inf\]"),
+    ],
+)
+def test_refusals_name_the_parameter(raw: object, default: object, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        from_parameter_value("x", raw, default, DOC)
+
+
+def test_descriptor_carries_description_unit_range_and_read_only() -> None:
+    d = descriptor("x", FieldDoc("a gain", "1/s", low=0.0, high=10.0, read_only=True), 1.0)
+    assert d.description == "a gain [1/s]"
+    assert d.read_only
+    assert d.floating_point_range[0].from_value == 0.0
+    assert d.floating_point_range[0].to_value == 10.0
+    i = descriptor("n", FieldDoc("steps", low=1, high=5), 3)
+    assert (i.integer_range[0].from_value, i.integer_range[0].to_value) == (1, 5)
+    assert not descriptor("s", FieldDoc("text"), "a").floating_point_range
+
+
+def test_parameter_table_lists_every_exposed_field() -> None:
+    cfg = load_scenario(None).fcmac
+    table = parameter_table(FcmacConfig, cfg)
+    for name in ("gains", "gamma_f", "robust", "torque_limit", "means_s1"):
+        assert f"| `{name}` |" in table
+    assert "| `means_s1` | `[-1.0, 5.0, -5.0, 1.0, -3.0, 3.0]` | rad/s |  | yes |" in table
+
+
+@given(st.floats(-50.0, 50.0))
+def test_yaw_survives_a_quaternion(yaw: float) -> None:
+    back = quaternion_to_yaw(*yaw_to_quaternion(yaw))
+    assert -math.pi <= back <= math.pi
+    assert abs(math.remainder(back - yaw, 2 * math.pi)) < 1e-12
+
+
+@given(st.floats(-20.0, 20.0), st.floats(-100.0, 100.0))
+def test_unwrap_towards_picks_the_nearest_turn(angle: float, previous: float) -> None:
+    out = unwrap_towards(angle, previous)
+    assert abs(out - previous) <= math.pi + 1e-9
+    assert abs(math.remainder(out - angle, 2 * math.pi)) < 1e-9
