@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -114,11 +115,11 @@ def test_progress_bar_only_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> Non
         def flush(self) -> None:
             pass
 
-    monkeypatch.setattr(cli.sys, "stderr", FakeErr(False))
+    monkeypatch.setattr(sys, "stderr", FakeErr(False))
     bar = cli._ProgressBar("x")
     bar(5, 10)
     assert written == []
-    monkeypatch.setattr(cli.sys, "stderr", FakeErr(True))
+    monkeypatch.setattr(sys, "stderr", FakeErr(True))
     bar = cli._ProgressBar("x")
     bar(5, 10)
     bar(10, 10)
