@@ -37,8 +37,20 @@ lint: $(STAMP)
 test: install lint
 	$(BIN)/python -m pytest
 
+# fig9_a at 200 Hz on the four-process graph, recorded; figures and metrics from the bag.
+DEMO := results/demo
 demo: install
-	$(BIN)/python -m wmr_tracking.scenario config/scenarios/fig9_a.yaml --json results/fig9_a.json --plots results/fig9_a
+	rm -rf $(DEMO) && mkdir -p $(DEMO)
+	@echo "demo: running fig9_a_200hz on the four-process graph, recording every topic..."
+	@$(BIN)/python launch/tracking.py --scenario fig9_a_200hz --record $(DEMO)/bag \
+	  --json $(DEMO)/launcher.json --log-dir $(DEMO)/logs > $(DEMO)/launcher.txt \
+	  || { cat $(DEMO)/launcher.txt; exit 1; }
+	@echo "demo: figures and metrics from the bag:"
+	@$(BIN)/python $(VENV)/lib/wmr_tracking/plot $(DEMO)/bag --out $(DEMO)/figures --json $(DEMO)/metrics.json
+	@echo "demo: bag      $(DEMO)/bag"
+	@echo "demo: figures  $(DEMO)/figures/"
+	@echo "demo: metrics  $(DEMO)/metrics.json (the launcher's own: $(DEMO)/launcher.txt, .json)"
+	@echo "demo: logs     $(DEMO)/logs/"
 
 bench: install
 	$(BIN)/python bench/bench_core.py

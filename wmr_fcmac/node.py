@@ -56,6 +56,11 @@ from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 # Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
 # yet, since reliable KEEP_LAST has no flow control.
 STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+# The inputs keep only the newest message: in lockstep one state is in flight, so a queue
+# of more means the sim stepped on without this node (e.g. while it was starting), and
+# answering those old states would each make the sim step again: several states in
+# flight, every torque applied steps late, and the loop went unstable after a restart.
+INPUT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
 @dataclass(frozen=True)
@@ -108,12 +113,12 @@ class FcmacNode(Node):
         self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", 10)
         self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", 10)
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joints, INPUT_QOS)
         if self._options.config.use_stamped:
-            self.create_subscription(TwistStamped, "cmd_vel", self._on_cmd_stamped, STATE_QOS)
+            self.create_subscription(TwistStamped, "cmd_vel", self._on_cmd_stamped, INPUT_QOS)
         else:
-            self.create_subscription(Twist, "cmd_vel", self._on_cmd, STATE_QOS)
+            self.create_subscription(Twist, "cmd_vel", self._on_cmd, INPUT_QOS)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_fcmac_change(self, cfg: FcmacConfig) -> None:

@@ -2,6 +2,7 @@
 
     python launch/tracking.py --scenario fig9_a [--single-process] [--t-end S]
                               [--json FILE] [--mode lockstep|realtime] [--timeout S]
+                              [--record BAG]
 
 It starts planner_node, fuzzy_node, fcmac_node and sim_node, through the executables
 ``ros2 run`` finds (``<prefix>/lib/wmr_tracking``), with the scenario's parameters and
@@ -9,6 +10,9 @@ sim time; with ``--single-process`` it composes the four nodes on one executor. 
 observer node collects the run; at the scenario's end it prints the same metrics
 table as the headless runner, writes ``--json``, stops every child and exits 0. On
 Ctrl-C, or when a child fails, it stops every child and says which one failed and why.
+With ``--record BAG`` it also runs ``bag_record -a -o BAG``, subscribed to the run's
+topics before the sim starts and stopped (SIGINT: it finalizes the bag) before the
+nodes; the launcher publishes the run's identity, latched, on ``/wmr/run_info``.
 If ROS_AUTOMATIC_DISCOVERY_RANGE is unset it is set to LOCALHOST.
 """
 
@@ -32,6 +36,10 @@ from wmr_tracking.metrics import format_table, tracking_metrics
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
 PACKAGE = "wmr_tracking"
+RECORDER = "bag_record"
+# Published before the sim starts: the recorder must be subscribed to these first (the
+# sim itself holds its first state until the recorder reads odom and joint_states).
+RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
 
 
 def resolve_executable(name: str) -> Path:
@@ -64,12 +72,16 @@ def scenario_end(scenario: Scenario, t_end: float | None) -> float:
     return float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
 
 
-def node_parameters(node: str, scenario_path: str, t_end: float, mode: str) -> dict[str, Any]:
+def node_parameters(
+    node: str, scenario_path: str, t_end: float, mode: str, recording: bool = False
+) -> dict[str, Any]:
     """The parameters the launcher gives ``node``."""
     params: dict[str, Any] = {"scenario": scenario_path}
     if node == "sim_node":
-        # odom: fuzzy_node, fcmac_node, the observer; joint_states: fcmac_node, the observer
-        params.update(t_end=t_end, mode=mode, wait_for_subscribers=[3.0, 2.0])
+        # odom: fuzzy_node, fcmac_node, the observer; joint_states: fcmac_node, the observer;
+        # and the recorder on both
+        extra = 1.0 if recording else 0.0
+        params.update(t_end=t_end, mode=mode, wait_for_subscribers=[3.0 + extra, 2.0 + extra])
     else:
         params["use_sim_time"] = True
     return params
@@ -135,10 +147,11 @@ class Children:
             (c for c in self.children if c.popen.poll() is not None and not c.stopped), None
         )
 
-    def stop_all(self, grace: float = 5.0) -> dict[str, int]:
-        """SIGINT every child, then SIGTERM, then SIGKILL those that linger; exit codes."""
+    def stop_all(self, grace: float = 5.0, only: Sequence[str] | None = None) -> dict[str, int]:
+        """SIGINT every child (or those named ``only``), then SIGTERM, then SIGKILL; exit codes."""
+        chosen = [c for c in self.children if only is None or c.name in only]
         for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            alive = [c for c in self.children if c.popen.poll() is None]
+            alive = [c for c in chosen if c.popen.poll() is None]
             for child in alive:
                 child.stopped = True
                 os.kill(child.popen.pid, sig)
@@ -146,9 +159,9 @@ class Children:
             for child in alive:
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     child.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
-        for child in self.children:
+        for child in chosen:
             child.stopped = True
-        return {c.name: c.popen.wait() for c in self.children}
+        return {c.name: c.popen.wait() for c in chosen}
 
 
 def run_graph(
@@ -160,14 +173,23 @@ def run_graph(
     timeout: float = 600.0,
     log_dir: Path | None = None,
     executor_kind: str = "events",
+    record: Path | None = None,
 ) -> tuple[dict[str, Any], Any]:
-    """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure."""
+    """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
+
+    With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
+    exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
+    """
     import rclpy
     from rclpy.context import Context
     from rclpy.utilities import try_shutdown
+    from std_msgs.msg import String
 
+    from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
+    from wmr_tracking.bag.storage import BagError, check_output_path
     from wmr_tracking.observer import Observer
     from wmr_tracking.ros.node_main import localhost_default, make_executor
+    from wmr_tracking.ros.reference import PLAN_QOS
 
     localhost_default()
     scenario_path = str(resolve_scenario(scenario_arg))
@@ -175,6 +197,12 @@ def run_graph(
     end = scenario_end(scenario, t_end)
     period_ns = scenario.sim.period_ns
     end_ns = round(end * 1e9 / period_ns) * period_ns
+    recording = record is not None
+    if record is not None:
+        try:
+            check_output_path(record)
+        except BagError as err:
+            raise ValueError(f"--record: {err}") from None
     context = Context()
     rclpy.init(args=[], context=context)
     children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
@@ -184,8 +212,27 @@ def run_graph(
     executor = make_executor(executor_kind if single_process else "single", context)
     try:
         observer = Observer(context)
+        graph = "single process" if single_process else "four processes"
+        info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
+        info.publish(
+            String(
+                data=run_info_json(
+                    scenario=scenario.name, scenario_source=scenario_path,
+                    scenario_yaml=Path(scenario_path).read_text(encoding="utf-8"),
+                    a=scenario.robot.a, b=scenario.robot.b,
+                    control_rate_hz=scenario.sim.control_rate, period_ns=period_ns,
+                    t_end_s=end_ns / 1e9, fuzzy_compensator=scenario.fuzzy.enabled,
+                    graph=graph, mode=mode, executor=executor_kind,
+                )
+            )
+        )  # fmt: skip
+        if record is not None:
+            recorder = [sys.executable, str(resolve_executable(RECORDER))]
+            children.start(
+                RECORDER, [*recorder, "-a", "-o", str(record), "--discovery-period", "0.1"]
+            )
         if single_process:
-            composed = compose(context, scenario_path, end, mode)
+            composed = compose(context, scenario_path, end, mode, recording)
             for node in composed:
                 executor.add_node(node)
         executor.add_node(observer)
@@ -197,10 +244,11 @@ def run_graph(
                     _spin_until(
                         executor, lambda: observer.count_publishers("cmd_vel") > 0, children, 60.0
                     )
+                    if recording:
+                        _spin_until(executor, lambda: _recording(observer), children, 60.0)
                 args = [sys.executable, str(resolve_executable(name))]
-                children.start(
-                    name, args + ros_args(node_parameters(name, scenario_path, end, mode))
-                )
+                params = node_parameters(name, scenario_path, end, mode, recording)
+                children.start(name, args + ros_args(params))
         wall0 = time.monotonic()
         # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
         next_check = 0.0
@@ -225,13 +273,22 @@ def run_graph(
         settle = time.monotonic() + 0.3  # let the last messages in flight arrive
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.05)
+        if record is not None:
+            # before the nodes, so that it can still take what is in flight
+            code = children.stop_all(grace=30.0, only=[RECORDER])[RECORDER]
+            if code != 0:
+                child = next(c for c in children.children if c.name == RECORDER)
+                raise RuntimeError(
+                    f"{RECORDER} exited with code {code}; its last output:\n{child.tail()}"
+                )
         series = observer.series(scenario)
         missing = observer.missing_steps(period_ns, end_ns)
         steps = end_ns // period_ns
         stepping = observer.last_step_wall - (observer.first_step_wall or wall0)
         results: dict[str, Any] = {
             "scenario": scenario.name,
-            "graph": "single process" if single_process else "four processes",
+            **({"bag": str(record)} if record is not None else {}),
+            "graph": graph,
             "fuzzy_compensator": scenario.fuzzy.enabled,
             "control_rate_hz": scenario.sim.control_rate,
             "t_end_s": end_ns / 1e9,
@@ -240,6 +297,7 @@ def run_graph(
             "steps_per_s": (steps - 1) / stepping if stepping > 0 else None,
             "steps_missing": missing,
             **tracking_metrics(series),
+            "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
         }
         return results, series
     finally:
@@ -251,6 +309,22 @@ def run_graph(
             node.destroy_node()
         executor.shutdown(timeout_sec=1.0)
         try_shutdown(context=context)
+
+
+def _recording(node: Any) -> bool:
+    """Whether the recorder subscribes to every topic in ``RECORDED_BEFORE_SIM``."""
+    return all(
+        any(i.node_name == "bag_recorder" for i in node.get_subscriptions_info_by_topic(topic))
+        for topic in RECORDED_BEFORE_SIM
+    )
+
+
+def saturated_steps(series: Any, torque_limit: float) -> int:
+    """Steps whose torque the FCMAC clipped to ``torque_limit``, as the headless runner counts."""
+    import numpy as np
+
+    peak = np.maximum(np.abs(series.tau1), np.abs(series.tau2))
+    return int(np.count_nonzero(peak >= torque_limit))
 
 
 def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -> None:
@@ -268,7 +342,9 @@ def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -
             raise RuntimeError(f"the graph did not come up within {timeout:g} s")
 
 
-def compose(context: Any, scenario_path: str, t_end: float, mode: str) -> list[Any]:
+def compose(
+    context: Any, scenario_path: str, t_end: float, mode: str, recording: bool = False
+) -> list[Any]:
     """The four nodes in this process, with the parameters the launcher would pass."""
     from rclpy.parameter import Parameter
 
@@ -285,7 +361,7 @@ def compose(context: Any, scenario_path: str, t_end: float, mode: str) -> list[A
     }
     nodes = []
     for name in NODES:
-        params = node_parameters(name, scenario_path, t_end, mode)
+        params = node_parameters(name, scenario_path, t_end, mode, recording)
         overrides = [Parameter(k, value=v) for k, v in params.items()]
         nodes.append(factories[name](context, parameter_overrides=overrides))
     return nodes
@@ -312,6 +388,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--log-dir", type=Path, help="where the nodes' logs go (default: a temp dir)"
     )
     parser.add_argument(
+        "--record", type=Path, metavar="BAG", help="record every topic into a new bag (directory)"
+    )
+    parser.add_argument(
         "--executor",
         choices=("events", "single"),
         default="events",
@@ -329,6 +408,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results, _ = run_graph(
             args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
             timeout=args.timeout, log_dir=log_dir, executor_kind=args.executor,
+            record=args.record,
         )  # fmt: skip
     except KeyboardInterrupt:
         print("launcher: interrupted; stopped every node", file=sys.stderr)
@@ -341,4 +421,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
         print(f"metrics written to {args.json}")
+    if args.record:
+        print(f"bag written to {args.record}")
     return 0

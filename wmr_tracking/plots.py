@@ -537,6 +537,7 @@ def _label_torque_axes(full: list[Axes], zoom: list[Axes], window: tuple[float, 
     for i, (ax, az) in enumerate(zip(full, zoom, strict=True)):
         side = "left" if i == 0 else "right"
         ax.set_ylabel(rf"$\tau_{i + 1}$ {side} [N·m]")
+        az.set_ylabel(rf"$\tau_{i + 1}$ [N·m]")
         ax.axvspan(*window, color="tab:green", alpha=0.15)
         for a in (ax, az):
             a.grid(True, alpha=0.3)

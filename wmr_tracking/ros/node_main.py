@@ -8,7 +8,9 @@ line naming the parameter and exits 2.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
@@ -87,6 +89,15 @@ def run_nodes(
         return 2
     context = Context()
     rclpy.init(args=list(argv) if argv is not None else sys.argv, context=context)
+    # rclpy installs its signal handlers only for the default context: on ours SIGTERM
+    # would kill the process (exit -15), and SIGINT's KeyboardInterrupt, raised inside
+    # the EventsExecutor's C++ -> Python call of a callback, surfaced as a RuntimeError
+    # (exit 1). Both now only ask the spin loop below to stop.
+    stop = threading.Event()
+    previous = {
+        sig: signal.signal(sig, lambda signum, frame: stop.set())
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     nodes: Sequence[Node] = ()
     try:
         try:
@@ -99,7 +110,7 @@ def run_nodes(
             spinner.add_node(node)
         # spin_once in a loop: this build's EventsExecutor.spin() can stall without
         # delivering (seen with a transient_local Path from another process)
-        while context.ok():
+        while context.ok() and not stop.is_set():
             spinner.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -107,4 +118,6 @@ def run_nodes(
         for node in nodes:
             node.destroy_node()
         try_shutdown(context=context)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0

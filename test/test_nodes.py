@@ -1,0 +1,654 @@
+"""The four nodes in this process: faults, plan updates, watchdogs, limits, parameters.
+
+Each test builds the nodes it needs on a context of its own (``rclpy.init`` on a fresh
+domain, shut down in the fixture's ``finally``), with ``parameter_overrides``, and
+drives them from a test node with a SingleThreadedExecutor ``spin_once`` loop. Log
+lines are read from ``/rosout``; what the nodes publish is read from their topics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import Log
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from test.rosgraph import fresh_domain
+from wmr_fcmac.controller import Fcmac, FcmacState, Observation, PlanPoint
+from wmr_fcmac.node import FcmacNode
+from wmr_fuzzy.compensator import FuzzyCompensator
+from wmr_fuzzy.node import FuzzyNode
+from wmr_planner.node import PlannerNode
+from wmr_planner.reference import PublishedPlan
+from wmr_sim.dynamics import RobotModel
+from wmr_sim.node import SimNode
+from wmr_tracking.composition import load_scenario
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.reference import PLAN_QOS
+
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+ROSOUT_QOS = QoSProfile(
+    depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+MS = 1_000_000
+PERIOD_NS = MS  # the default scenario runs at 1 kHz
+DEFAULTS = load_scenario(None)
+JOINTS = ("left_wheel_joint", "right_wheel_joint")
+
+
+# ---- harness ---------------------------------------------------------------------------
+
+
+class Harness:
+    """A driver node and the nodes under test on one context, spun by ``spin_once``."""
+
+    def __init__(self, context: Context) -> None:
+        self.context = context
+        self.driver: Node = rclpy.create_node("test_driver", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.driver)
+        self.nodes: list[Node] = []
+        self.logs: list[tuple[str, int, str]] = []
+        self.driver.create_subscription(Log, "/rosout", self._on_log, ROSOUT_QOS)
+
+    def _on_log(self, msg: Log) -> None:
+        self.logs.append((msg.name, msg.level, msg.msg))
+
+    def add(self, node: Any) -> Any:
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def publisher(self, cls: Any, topic: str, qos: QoSProfile = STATE_QOS) -> Any:
+        return self.driver.create_publisher(cls, topic, qos)
+
+    def collect(self, cls: Any, topic: str, qos: QoSProfile = STATE_QOS) -> list[Any]:
+        got: list[Any] = []
+        self.driver.create_subscription(cls, topic, got.append, qos)
+        return got
+
+    def spin_until(self, ready: Callable[[], bool], what: str, timeout: float = 5.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert time.monotonic() < deadline, f"timed out after {timeout:g} s waiting for {what}"
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def matched(self, *publishers: Any) -> None:
+        self.spin_until(
+            lambda: all(p.get_subscription_count() > 0 for p in publishers), "subscribers"
+        )
+
+    def log_lines(self, node: str, level: int | None = None) -> list[str]:
+        return [m for n, lv, m in self.logs if n == node and (level is None or lv == level)]
+
+    def wait_log(self, node: str, text: str, level: int | None = None) -> str:
+        self.spin_until(
+            lambda: any(text in m for m in self.log_lines(node, level)), f"{node} to log {text!r}"
+        )
+        return next(m for m in self.log_lines(node, level) if text in m)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        for node in [*self.nodes, self.driver]:
+            node.destroy_node()
+
+
+ERROR = int(Log.ERROR)
+WARN = int(Log.WARN)
+
+
+@pytest.fixture
+def harness() -> Iterator[Harness]:
+    context = Context()
+    rclpy.init(context=context, domain_id=fresh_domain())
+    h: Harness | None = None
+    try:
+        h = Harness(context)
+        yield h
+    finally:
+        if h is not None:
+            h.close()
+        rclpy.shutdown(context=context)
+
+
+def params(**values: Any) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+# ---- messages --------------------------------------------------------------------------
+
+
+def line_plan(heading: float = 0.0, origin: tuple[float, float] = (0.0, 0.0)) -> PublishedPlan:
+    """2 s along ``heading`` at 0.5 m/s, sampled every 0.1 s."""
+    t_ns = np.arange(21, dtype=np.int64) * 100 * MS
+    s = 0.5 * t_ns / 1e9
+    return PublishedPlan(
+        t_ns,
+        np.asarray(origin[0] + s * math.cos(heading), dtype=np.float64),
+        np.asarray(origin[1] + s * math.sin(heading), dtype=np.float64),
+        np.full(t_ns.size, heading),
+    )
+
+
+def path_msg(plan: PublishedPlan) -> PathMsg:
+    return msgs.plan_to_path(plan, "odom")
+
+
+def odom(ns: int, x: float, y: float, theta: float, v: float = 0.0, w: float = 0.0) -> Odometry:
+    return msgs.odometry(ns, "odom", "base_link", (x, y, theta), (v, w))
+
+
+def joints(ns: int, phi1: float = 0.0, dphi1: float = 0.0) -> JointState:
+    return msgs.joint_state(ns, JOINTS, (phi1, 0.0), (dphi1, 0.0), (0.0, 0.0))
+
+
+def torque_of(msg: Float64MultiArray) -> tuple[float, float]:
+    return float(msg.data[0]), float(msg.data[1])
+
+
+def stamps(messages: list[Any]) -> list[int]:
+    return [msgs.time_to_ns(m.header.stamp) for m in messages]
+
+
+def expected_cmd(path: PathMsg, ns: int, pose: tuple[float, float, float]) -> tuple[float, float]:
+    """u_c of the fuzzy compensator for ``pose`` against the reference of ``path`` at ``ns``."""
+    r = msgs.path_to_plan(path).reference().evaluate(ns / 1e9)
+    v_c, w_c, *_ = FuzzyCompensator(DEFAULTS.fuzzy).compensate(
+        pose,
+        (float(r.x[0]), float(r.y[0]), float(r.theta[0])),
+        float(r.v[0]),
+        float(r.omega[0]),
+    )
+    return v_c, w_c
+
+
+# ---- fuzzy_node ------------------------------------------------------------------------
+
+
+class FuzzyRig:
+    def __init__(self, h: Harness, **overrides: Any) -> None:
+        self.h = h
+        self.node: FuzzyNode = h.add(FuzzyNode(h.context, parameter_overrides=params(**overrides)))
+        stamped = overrides.get("use_stamped", True)
+        self.cmd = h.collect(TwistStamped if stamped else Twist, "cmd_vel")
+        self.pub_plan = h.publisher(PathMsg, "plan", PLAN_QOS)
+        self.pub_odom = h.publisher(Odometry, "odom")
+        h.matched(self.pub_plan, self.pub_odom)
+
+    def plan(self, path: PathMsg, count: int | None = None) -> None:
+        before = self.node.plan.plans_received
+        self.pub_plan.publish(path)
+        want = before + 1 if count is None else count
+        self.h.spin_until(lambda: self.node.plan.plans_received >= want, "the plan")
+
+    def odom(self, msg: Odometry, answers: int = 1) -> None:
+        want = len(self.cmd) + answers
+        self.pub_odom.publish(msg)
+        if answers:
+            self.h.spin_until(lambda: len(self.cmd) >= want, "cmd_vel")
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf], ids=["nan", "inf", "-inf"])
+def test_fuzzy_skips_non_finite_odometry(harness: Harness, bad: float) -> None:
+    rig = FuzzyRig(harness)
+    path = path_msg(line_plan())
+    rig.plan(path)
+    rig.odom(odom(0, 0.0, 0.1, 0.0))
+    rig.pub_odom.publish(odom(10 * MS, bad, 0.1, 0.0))
+    line = harness.wait_log("fuzzy_node", "skipping odometry", ERROR)
+    assert "non-finite" in line
+    rig.odom(odom(20 * MS, 0.01, 0.1, 0.0))
+    harness.spin_for(0.05)
+    assert stamps(rig.cmd) == [0, 20 * MS]  # nothing for the bad one
+    assert all(math.isfinite(m.twist.linear.x) for m in rig.cmd)
+    v, w = rig.cmd[-1].twist.linear.x, rig.cmd[-1].twist.angular.z
+    assert (v, w) == pytest.approx(expected_cmd(path, 20 * MS, (0.01, 0.1, 0.0)), rel=1e-12)
+
+
+def test_fuzzy_skips_stale_odometry(harness: Harness) -> None:
+    rig = FuzzyRig(harness)
+    rig.plan(path_msg(line_plan()))
+    rig.odom(odom(50 * MS, 0.0, 0.0, 0.0))
+    rig.pub_odom.publish(odom(40 * MS, 0.0, 0.0, 0.0))
+    harness.wait_log("fuzzy_node", "skipping stale odometry", WARN)
+    assert stamps(rig.cmd) == [50 * MS]
+
+
+def test_fuzzy_publishes_nothing_without_a_plan(harness: Harness) -> None:
+    rig = FuzzyRig(harness)
+    rig.odom(odom(0, 0.0, 0.0, 0.0), answers=0)
+    harness.wait_log("fuzzy_node", "no plan yet", WARN)
+    assert rig.cmd == []
+
+
+def bad_paths() -> dict[str, tuple[PathMsg, str]]:
+    good = path_msg(line_plan(heading=0.3))
+    nan_pose = path_msg(line_plan(heading=0.3))
+    nan_pose.poses[3].pose.position.x = math.nan
+    inf_q = path_msg(line_plan(heading=0.3))
+    inf_q.poses[5].pose.orientation.w = math.inf
+    zero_q = path_msg(line_plan(heading=0.3))
+    zero_q.poses[2].pose.orientation.z = 0.0
+    zero_q.poses[2].pose.orientation.w = 0.0
+    equal = path_msg(line_plan(heading=0.3))
+    equal.poses[4].header.stamp = equal.poses[3].header.stamp
+    backwards = path_msg(line_plan(heading=0.3))
+    backwards.poses[7].header.stamp = backwards.poses[1].header.stamp
+    one = path_msg(line_plan(heading=0.3))
+    one.poses = one.poses[:1]
+    empty = PathMsg()
+    empty.header.frame_id = "odom"
+    assert len(good.poses) == 21
+    return {
+        "nan_position": (nan_pose, "pose 3 has a non-finite value"),
+        "inf_orientation": (inf_q, "pose 5 has a non-finite value"),
+        "zero_quaternion": (zero_q, "pose 2 has a zero quaternion"),
+        "equal_stamps": (equal, "pose stamps must strictly increase; pose 4"),
+        "backwards_stamps": (backwards, "pose stamps must strictly increase; pose 7"),
+        "one_pose": (one, "a plan needs at least 6 timed poses, got 1"),
+        "empty": (empty, "a plan needs at least 6 timed poses, got 0"),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(bad_paths()))
+def test_bad_path_rejected_and_previous_plan_kept(harness: Harness, case: str) -> None:
+    bad, reason = bad_paths()[case]
+    rig = FuzzyRig(harness)
+    fcmac: FcmacNode = harness.add(FcmacNode(harness.context))
+    good = path_msg(line_plan())
+    rig.plan(good)
+    harness.spin_until(lambda: fcmac.plan.plans_received == 1, "fcmac's plan")
+    kept = (rig.node.plan.reference, fcmac.plan.reference)
+    rig.pub_plan.publish(bad)
+    for node in ("fuzzy_node", "fcmac_node"):
+        line = harness.wait_log(node, "rejected plan", ERROR)
+        assert reason in line, line
+        assert "keeping the previous plan" in line, line
+    assert (rig.node.plan.reference, fcmac.plan.reference) == kept
+    assert (rig.node.plan.plans_received, fcmac.plan.plans_received) == (1, 1)
+    # the commands still follow the first plan
+    rig.odom(odom(500 * MS, 0.2, 0.05, 0.0))
+    v, w = rig.cmd[-1].twist.linear.x, rig.cmd[-1].twist.angular.z
+    assert (v, w) == pytest.approx(expected_cmd(good, 500 * MS, (0.2, 0.05, 0.0)), rel=1e-12)
+
+
+def test_bad_first_path_leaves_no_plan(harness: Harness) -> None:
+    rig = FuzzyRig(harness)
+    bad, _ = bad_paths()["nan_position"]
+    rig.pub_plan.publish(bad)
+    line = harness.wait_log("fuzzy_node", "rejected plan", ERROR)
+    assert "no plan yet" in line
+    assert rig.node.plan.reference is None
+    rig.odom(odom(0, 0.0, 0.0, 0.0), answers=0)
+    harness.spin_for(0.1)
+    assert rig.cmd == []
+
+
+def test_path_replaced_mid_run(harness: Harness) -> None:
+    rig = FuzzyRig(harness)
+    first = path_msg(line_plan())
+    second = path_msg(line_plan(heading=math.pi / 2, origin=(0.3, -0.2)))
+    rig.plan(first)
+    pose = (0.24, 0.02, 0.05)
+    rig.odom(odom(500 * MS, *pose))
+    got = rig.cmd[-1].twist.linear.x, rig.cmd[-1].twist.angular.z
+    assert got == pytest.approx(expected_cmd(first, 500 * MS, pose), rel=1e-12)
+    rig.plan(second)
+    harness.wait_log("fuzzy_node", "replaced the plan")
+    pose = (0.25, 0.02, 0.05)
+    rig.odom(odom(510 * MS, *pose))
+    got = rig.cmd[-1].twist.linear.x, rig.cmd[-1].twist.angular.z
+    new, old = expected_cmd(second, 510 * MS, pose), expected_cmd(first, 510 * MS, pose)
+    assert got == pytest.approx(new, rel=1e-12)
+    assert abs(got[1] - old[1]) > 0.1  # the two plans ask for different turns here
+
+
+def test_fuzzy_unstamped_publishes_twist(harness: Harness) -> None:
+    rig = FuzzyRig(harness, use_stamped=False)
+    types = dict(harness.driver.get_topic_names_and_types())
+    assert types["/cmd_vel"] == ["geometry_msgs/msg/Twist"]
+    path = path_msg(line_plan())
+    rig.plan(path)
+    rig.odom(odom(300 * MS, 0.1, 0.05, 0.1))
+    msg = rig.cmd[-1]
+    assert isinstance(msg, Twist)
+    got = msg.linear.x, msg.angular.z
+    assert got == pytest.approx(expected_cmd(path, 300 * MS, (0.1, 0.05, 0.1)), rel=1e-12)
+
+
+# ---- fcmac_node ------------------------------------------------------------------------
+
+
+class FcmacRig:
+    def __init__(self, h: Harness, **overrides: Any) -> None:
+        self.h = h
+        self.node: FcmacNode = h.add(FcmacNode(h.context, parameter_overrides=params(**overrides)))
+        self.tau = h.collect(Float64MultiArray, "wheel_torques")
+        self.pub_plan = h.publisher(PathMsg, "plan", PLAN_QOS)
+        self.pub_odom = h.publisher(Odometry, "odom")
+        self.pub_joints = h.publisher(JointState, "joint_states")
+        self.pub_cmd = h.publisher(TwistStamped, "cmd_vel")
+        h.matched(self.pub_plan, self.pub_odom, self.pub_joints, self.pub_cmd)
+        self.pub_plan.publish(path_msg(line_plan()))
+        h.spin_until(lambda: self.node.plan.reference is not None, "fcmac's plan")
+
+    def inputs(self, ns: int, dphi1: float = 2.0, dtheta: float = 0.5) -> tuple[Any, Any, Any]:
+        """Odometry, joint states and a command at ``ns``, off the reference."""
+        return (
+            odom(ns, 0.0, 0.0, 0.1, 0.3, dtheta),
+            joints(ns, 0.01 * ns / MS, dphi1),
+            msgs.twist_stamped(ns, 0.5, 0.0),
+        )
+
+    def send(self, ns: int, odom_msg: Any = None, joint_msg: Any = None, cmd_msg: Any = None,
+             answers: int = 1, **kwargs: Any) -> None:  # fmt: skip
+        o, j, c = self.inputs(ns, **kwargs)
+        want = len(self.tau) + answers
+        self.pub_odom.publish(odom_msg or o)
+        self.pub_joints.publish(joint_msg or j)
+        self.pub_cmd.publish(cmd_msg or c)
+        if answers:
+            self.h.spin_until(lambda: len(self.tau) >= want, "wheel_torques")
+
+
+def nan_case(kind: str, ns: int) -> dict[str, Any]:
+    if kind == "odom_nan":
+        return {"odom_msg": odom(ns, 0.0, math.nan, 0.1)}
+    if kind == "odom_inf_twist":
+        return {"odom_msg": odom(ns, 0.0, 0.0, 0.1, math.inf, 0.0)}
+    if kind == "joints_nan":
+        return {"joint_msg": joints(ns, 0.0, math.nan)}
+    if kind == "joints_inf":
+        return {"joint_msg": joints(ns, math.inf, 1.0)}
+    if kind == "joint_missing":
+        msg = msgs.joint_state(ns, ("other_joint",), (0.0,), (0.0,), (0.0,))
+        return {"joint_msg": msg}
+    if kind == "cmd_nan":
+        return {"cmd_msg": msgs.twist_stamped(ns, math.nan, 0.0)}
+    assert kind == "cmd_inf"
+    return {"cmd_msg": msgs.twist_stamped(ns, 0.5, -math.inf)}
+
+
+FAULTS = {
+    "odom_nan": "bad odometry",
+    "odom_inf_twist": "bad odometry",
+    "joints_nan": "bad joint_states",
+    "joints_inf": "bad joint_states",
+    "joint_missing": "bad joint_states: joint_states has no joint 'left_wheel_joint'",
+    "cmd_nan": "bad cmd_vel",
+    "cmd_inf": "bad cmd_vel",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(FAULTS))
+def test_fcmac_answers_bad_input_with_zero_torque(harness: Harness, kind: str) -> None:
+    rig = FcmacRig(harness)
+    rig.send(0)
+    assert max(map(abs, torque_of(rig.tau[0]))) > 1.0
+    rig.send(MS, **nan_case(kind, MS))
+    line = harness.wait_log("fcmac_node", FAULTS[kind], ERROR)
+    assert "publishing zero torque" in line
+    rig.send(2 * MS)
+    harness.spin_for(0.05)
+    # one answer per stamp: zero for the bad one, and the controller goes on afterwards
+    assert [torque_of(m) for m in rig.tau][1] == (0.0, 0.0)
+    assert len(rig.tau) == 3
+    assert all(math.isfinite(v) for m in rig.tau for v in m.data)
+    assert max(map(abs, torque_of(rig.tau[2]))) > 1.0
+
+
+def test_fcmac_zero_torque_when_odometry_stale(harness: Harness) -> None:
+    rig = FcmacRig(harness, odom_timeout=0.1)
+    harness.spin_for(0.3)  # not active yet: the watchdog stays quiet before the first step
+    assert rig.tau == []
+    rig.send(0)
+    first = torque_of(rig.tau[0])
+    assert max(map(abs, first)) > 1.0
+    harness.spin_until(lambda: len(rig.tau) >= 3, "the watchdog's zero torques", timeout=3.0)
+    assert [torque_of(m) for m in rig.tau[1:]] == [(0.0, 0.0)] * (len(rig.tau) - 1)
+    harness.wait_log("fcmac_node", "odometry stale", WARN)
+    # fresh odometry: the controller answers again
+    n = len(rig.tau)
+    rig.send(MS)
+    assert any(max(map(abs, torque_of(m))) > 1.0 for m in rig.tau[n:])
+
+
+def test_fcmac_torque_limit(harness: Harness) -> None:
+    limit = 0.75
+    rig = FcmacRig(harness, torque_limit=limit)
+    for k in range(20):
+        rig.send(k * MS, dphi1=3.0 - 0.3 * k, dtheta=-1.0 + 0.1 * k)
+    values = [abs(v) for m in rig.tau for v in m.data]
+    assert len(rig.tau) == 20
+    assert max(values) <= limit
+    assert max(values) == limit  # the limit was reached, so it was tested
+    harness.wait_log("fcmac_node", "torque limit reached", WARN)
+
+
+def fcmac_expected(
+    cfg: Any, state: FcmacState, node: FcmacNode, ns: int, msgs_in: tuple[Any, Any, Any]
+) -> tuple[float, float]:
+    o, j, c = msgs_in
+    _, _, _, theta, _, dtheta = msgs.odometry_state(o)
+    r = node.plan.at(ns)
+    assert r is not None
+    tau, _, _ = Fcmac(cfg, RobotModel.from_config(DEFAULTS.robot)).step(
+        state,
+        Observation(j.position[0], j.velocity[0], theta, dtheta),
+        PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6]),
+        (c.twist.linear.x, c.twist.angular.z),
+        PERIOD_NS / 1e9,
+    )
+    return tau
+
+
+def test_fcmac_gain_change_takes_effect(harness: Harness) -> None:
+    rig = FcmacRig(harness)
+    old_cfg = DEFAULTS.fcmac
+    state = rig.node.state
+    rig.send(0)
+    assert torque_of(rig.tau[0]) == pytest.approx(
+        fcmac_expected(old_cfg, state, rig.node, 0, rig.inputs(0)), rel=1e-9
+    )
+    gains = [50.0, 10.0, 80.0, 12.0]
+    result = rig.node.set_parameters([Parameter("gains", value=gains)])[0]
+    assert result.successful, result.reason
+    assert list(rig.node.get_parameter("gains").value) == gains
+    new_cfg = dataclasses.replace(old_cfg, gains=((50.0, 10.0), (80.0, 12.0)))
+    state = rig.node.state
+    rig.send(MS)
+    got = torque_of(rig.tau[1])
+    assert got == pytest.approx(
+        fcmac_expected(new_cfg, state, rig.node, MS, rig.inputs(MS)), rel=1e-9
+    )
+    old = fcmac_expected(old_cfg, state, rig.node, MS, rig.inputs(MS))
+    assert max(abs(a - b) for a, b in zip(got, old, strict=True)) > 1.0
+
+
+REJECTED = [
+    ("fcmac", "gains", [-1.0, 30.0, 200.0, 30.0], "gains"),
+    ("fcmac", "gains", [1.0, 2.0], "gains must have 4 numbers"),
+    ("fcmac", "gains", "stiff", "gains must be a list of 4 numbers"),
+    ("fcmac", "torque_limit", -1.0, "torque_limit"),
+    ("fcmac", "torque_limit", math.nan, "torque_limit"),
+    ("fcmac", "robust", "maybe", "robust must be one of"),
+    ("fcmac", "odom_timeout", 0.0, "odom_timeout"),
+    ("fuzzy", "and_operator", "max", "and_operator must be one of"),
+    ("fuzzy", "diagnostics_every", 0, "diagnostics_every"),
+    ("sim", "answer_timeout", -0.5, "answer_timeout"),
+    ("sim", "delta_f", [1.0], "delta_f"),
+]
+READ_ONLY = [
+    ("fcmac", "means_s1", [0.0] * 6),
+    ("fcmac", "adapt_g", True),
+    ("fcmac", "use_stamped", False),
+    ("fuzzy", "use_stamped", False),
+    ("sim", "control_rate", 200.0),
+    ("sim", "mode", "realtime"),
+    ("sim", "disturbance_seed", 3),
+    ("sim", "initial_pose", [0.0, 0.0, 0.0]),
+    ("sim", "scenario", "fig9_a"),
+]
+
+
+def make_node(h: Harness, which: str) -> Node:
+    factory = {"fcmac": FcmacNode, "fuzzy": FuzzyNode, "sim": SimNode}[which]
+    node: Node = h.add(factory(h.context))
+    return node
+
+
+@pytest.mark.parametrize(
+    ("which", "name", "value", "reason"), REJECTED, ids=[f"{w}-{n}-{v}" for w, n, v, _ in REJECTED]
+)
+def test_invalid_parameter_change_rejected(
+    harness: Harness, which: str, name: str, value: Any, reason: str
+) -> None:
+    node = make_node(harness, which)
+    before = node.get_parameter(name).value
+    result = node.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful
+    assert reason in result.reason, result.reason
+    after = node.get_parameter(name).value
+    assert np.array_equal(np.asarray(after), np.asarray(before))
+
+
+@pytest.mark.parametrize(
+    ("which", "name", "value"), READ_ONLY, ids=[f"{w}-{n}" for w, n, _ in READ_ONLY]
+)
+def test_read_only_parameter_rejected(harness: Harness, which: str, name: str, value: Any) -> None:
+    node = make_node(harness, which)
+    result = node.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful
+    assert name in result.reason and "read-only" in result.reason, result.reason
+
+
+def test_planner_parameter_changes(harness: Harness) -> None:
+    planner: PlannerNode = harness.add(PlannerNode(harness.context))
+    plans = harness.collect(PathMsg, "plan", PLAN_QOS)
+    harness.spin_until(lambda: len(plans) == 1, "the first plan")
+
+    def span(path: PathMsg) -> int:
+        return msgs.time_to_ns(path.poses[-1].header.stamp) - msgs.time_to_ns(
+            path.poses[0].header.stamp
+        )
+
+    result = planner.set_parameters([Parameter("kappa_max", value=0.01)])[0]
+    assert not result.successful
+    assert "kappa_max = 0.01 1/m is below what the waypoints allow" in result.reason
+    assert planner.get_parameter("kappa_max").value == DEFAULTS.planner.kappa_max
+    result = planner.set_parameters([Parameter("frame_id", value="")])[0]
+    assert not result.successful and "frame_id" in result.reason
+    harness.spin_for(0.2)
+    assert len(plans) == 1  # nothing re-published for rejected changes
+    result = planner.set_parameters([Parameter("v_max", value=0.4)])[0]
+    assert result.successful, result.reason
+    harness.spin_until(lambda: len(plans) == 2, "the new plan")
+    assert span(plans[1]) > span(plans[0]) * 1.1  # slower, so longer
+    ref = msgs.path_to_plan(plans[1]).reference()
+    speed = ref.evaluate(np.linspace(ref.t0, ref.t1, 2000)).v
+    assert speed.max() == pytest.approx(0.4, abs=0.01)
+    result = planner.set_parameters([Parameter("frame_id", value="map")])[0]
+    assert result.successful, result.reason
+    harness.spin_until(lambda: len(plans) == 3, "the re-framed plan")
+    assert plans[2].header.frame_id == "map"
+
+
+# ---- sim_node --------------------------------------------------------------------------
+
+
+def scenario_file(tmp_path: Path, rate: float) -> str:
+    path = tmp_path / "rate.yaml"
+    path.write_text(f"name: rate\nsim: {{control_rate: {rate}}}\n", encoding="utf-8")
+    return str(path)
+
+
+def test_sim_lockstep_non_finite_torque_steps_with_zero(harness: Harness) -> None:
+    sim: SimNode = harness.add(
+        SimNode(harness.context, parameter_overrides=params(answer_timeout=60.0))
+    )
+    states = harness.collect(JointState, "joint_states")
+    pub = harness.publisher(Float64MultiArray, "wheel_torques")
+    harness.matched(pub)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    pub.publish(msgs.torques(5.0, -5.0))
+    harness.spin_until(lambda: sim.k == 1, "step 1")
+    bad = Float64MultiArray(data=[math.nan, 1.0])
+    pub.publish(bad)
+    harness.spin_until(lambda: sim.k == 2, "step 2")
+    line = harness.wait_log("sim_node", "ignoring wheel_torques", ERROR)
+    assert "applying zero torque" in line
+    pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
+    harness.spin_until(lambda: sim.k == 3, "step 3")
+    harness.spin_until(lambda: len(states) >= 4, "the states")
+    efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
+    assert efforts[1 * MS] == (5.0, -5.0)
+    assert efforts[2 * MS] == (0.0, 0.0)
+    assert efforts[3 * MS] == (0.0, 0.0)
+    assert all(math.isfinite(v) for m in states for v in m.position)
+
+
+def test_sim_realtime_steps_holds_and_times_out(harness: Harness, tmp_path: Path) -> None:
+    rate = 100.0
+    sim: SimNode = harness.add(
+        SimNode(
+            harness.context,
+            parameter_overrides=params(
+                scenario=scenario_file(tmp_path, rate), mode="realtime", torque_timeout=0.3
+            ),
+        )
+    )
+    states: list[tuple[float, int, tuple[float, ...]]] = []
+
+    def on_joints(msg: JointState) -> None:
+        states.append((time.monotonic(), msgs.time_to_ns(msg.header.stamp), tuple(msg.effort)))
+
+    harness.driver.create_subscription(JointState, "joint_states", on_joints, STATE_QOS)
+    pub = harness.publisher(Float64MultiArray, "wheel_torques")
+    harness.matched(pub)
+    # it steps on its own, with zero torque, no faster than the wall clock
+    start_k, start = sim.k, time.monotonic()
+    harness.spin_for(1.0)
+    steps, wall = sim.k - start_k, time.monotonic() - start
+    assert 0.3 * rate * wall <= steps <= rate * wall + 2, (steps, wall)
+    assert all(e == (0.0, 0.0) for _, _, e in states)
+    assert not harness.log_lines("sim_node", WARN)  # no torque yet: nothing is stale
+    # one torque: held for every step until torque_timeout, then zero with a warning
+    n = len(states)
+    sent = time.monotonic()
+    pub.publish(msgs.torques(1.5, -0.5))
+    harness.spin_for(0.8)
+    after = states[n:]
+    held = [e for _, _, e in after if e == (1.5, -0.5)]
+    assert len(held) >= 5, after
+    first_held = next(i for i, (_, _, e) in enumerate(after) if e == (1.5, -0.5))
+    run = [e for _, _, e in after[first_held:]]
+    k_end = next(i for i, e in enumerate(run) if e != (1.5, -0.5))
+    assert all(e == (0.0, 0.0) for e in run[k_end:])  # held as one block, then zero
+    late = [e for w, _, e in after if w > sent + 0.3 + 0.2]
+    assert late and all(e == (0.0, 0.0) for e in late)
+    harness.wait_log("sim_node", "wheel_torques is stale: applying zero torque", WARN)
+    # the sim's clock advances one period per step
+    ks = [ns for _, ns, _ in states]
+    assert np.all(np.diff(ks) == 10 * MS)

@@ -1,0 +1,269 @@
+"""Command line ``plot``: the figures and metrics of recorded runs, and their comparison.
+
+    plot BAG [INPUT ...] --out DIR [--scenario NAME] [--json FILE] [--name NAME]
+
+With one bag it draws the headless runner's figures (path and curvature, fuzzy sets,
+trajectories of Q_r and both wheels, privileged velocities, posture errors, torques,
+f̂ and Ê) into DIR and prints the run's identity and metrics table, as the launcher
+and the headless runner print it.
+
+With several inputs (bags, or the JSON results that ``scenario --json`` and
+``launch/tracking.py --json`` write), it prints their metrics side by side, one column
+per input, and overlays the bags' series in one comparison (``plots.compare``: wheel
+torques and position error, ``<name>_torques.png`` and ``<name>_position_error.png``).
+A JSON result holds metrics but no time series: it joins the table, not the figures.
+
+The scenario (robot a, b for the wheel rates; planner and fuzzy configs for Figs. 5,
+7-8) is the one the bag's ``/wmr/run_info`` names and carries (the launcher publishes
+it); ``--scenario`` overrides it, and is needed for bags recorded without it. The path
+figure is re-planned from that scenario's planner config; the trajectories figure draws
+the plan the bag holds.
+
+Exit codes: 0 on success; 1 when an input cannot be read or drawn (the reason on one
+line of stderr); 2 for bad usage. No ROS here: bags are read with rosbags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_run
+from wmr_tracking.bag.storage import BagError
+from wmr_tracking.composition import Scenario, load_scenario
+from wmr_tracking.launcher import saturated_steps
+from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.series import TrackingSeries
+
+PROG = "plot"
+
+
+class PlotError(Exception):
+    """An input cannot be read or drawn; the text says why, in one line."""
+
+
+@dataclass(frozen=True)
+class BagRun:
+    """One bag's run: where it came from, its scenario, series and results."""
+
+    run: RecordedRun
+    scenario: Scenario
+    series: TrackingSeries
+    results: dict[str, Any]
+
+
+def scenario_of(info: RunInfo | None, scenario_arg: str | None, bag: Path) -> Scenario:
+    """The scenario to draw a bag with: ``scenario_arg`` if given, else the recorded one."""
+    try:
+        if scenario_arg is not None:
+            return load_scenario(scenario_arg)
+        if info is None:
+            raise PlotError(
+                f"bag {bag} carries no {RUN_INFO_TOPIC} (it was not recorded with "
+                "the launcher's --record): give --scenario NAME"
+            )
+        with tempfile.TemporaryDirectory(prefix="wmr-plot-") as tmp:
+            path = Path(tmp) / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', info.scenario)}.yaml"
+            path.write_text(info.scenario_yaml, encoding="utf-8")
+            return load_scenario(path)
+    except (FileNotFoundError, ValueError) as exc:
+        raise PlotError(f"scenario of bag {bag}: {exc}") from None
+
+
+def bag_results(run: RecordedRun, scenario: Scenario, series: TrackingSeries) -> dict[str, Any]:
+    """The run's identity, then ``tracking_metrics``: the launcher's table, from a bag."""
+    info = run.info
+    period_ns = scenario.sim.period_ns
+    if info is not None:  # the steps the run was asked for, as the launcher counts them
+        end_ns = round(info.t_end_s * 1e9 / period_ns) * period_ns
+        steps = end_ns // period_ns
+    else:  # the steps the bag holds
+        end_ns = max(run.odom)
+        steps = int(series.t.size)
+    return {
+        "scenario": scenario.name,
+        "bag": str(run.path),
+        "graph": info.graph if info is not None else None,
+        "fuzzy_compensator": scenario.fuzzy.enabled,
+        "control_rate_hz": scenario.sim.control_rate,
+        "t_end_s": end_ns / 1e9,
+        "steps": steps,
+        "steps_missing": run.missing_steps(period_ns, end_ns),
+        **tracking_metrics(series),
+        "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
+    }
+
+
+def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
+    """Read one bag into its series and results; :class:`PlotError` if it cannot be."""
+    try:
+        run = read_run(path)
+    except BagError as exc:
+        raise PlotError(str(exc)) from None
+    scenario = scenario_of(run.info, scenario_arg, path)
+    if scenario_arg is None and run.info is not None:
+        a, b = run.info.a, run.info.b
+    else:
+        a, b = scenario.robot.a, scenario.robot.b
+    try:
+        series = run.series(scenario.name, a, b)
+    except BagError as exc:
+        raise PlotError(str(exc)) from None
+    return BagRun(run, scenario, series, bag_results(run, scenario, series))
+
+
+def load_json_result(path: Path) -> dict[str, Any]:
+    """A results JSON (``scenario --json``, ``tracking.py --json``, ``plot --json``)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PlotError(f"cannot read result {path}: {exc}") from None
+    if isinstance(data, list) and len(data) == 1:
+        data = data[0]
+    if not isinstance(data, dict) or "scenario" not in data:
+        raise PlotError(f"{path} is not a run's results (a JSON object with a 'scenario')")
+    return {"result": str(path), **data}
+
+
+def _fmt(value: Any) -> str:
+    """A value as ``format_table`` writes it."""
+    return format_table({"k": value}).split("  ", 1)[1]
+
+
+def comparison_table(columns: Sequence[tuple[str, dict[str, Any]]]) -> str:
+    """Runs side by side: one row per metric (in first-seen order), one column per run."""
+    keys: list[str] = []
+    for _, results in columns:
+        keys += [k for k in results if k not in keys]
+    cells = [[_fmt(results.get(k)) if k in results else "" for k in keys] for _, results in columns]
+    widths = [
+        max([len(label), *map(len, col)]) for (label, _), col in zip(columns, cells, strict=True)
+    ]
+    key_width = max(len(k) for k in [*keys, "run"])
+    head = "  ".join(f"{label:<{w}}" for (label, _), w in zip(columns, widths, strict=True))
+    lines = [f"{'run':<{key_width}}  {head}".rstrip()]
+    for i, key in enumerate(keys):
+        row = "  ".join(f"{col[i]:<{w}}" for col, w in zip(cells, widths, strict=True))
+        lines.append(f"{key:<{key_width}}  {row}".rstrip())
+    return "\n".join(lines)
+
+
+def _labels(names: Sequence[str]) -> list[str]:
+    return [n if names.count(n) == 1 else f"{n} #{i + 1}" for i, n in enumerate(names)]
+
+
+def plot_one(bag: BagRun, out: Path) -> list[Path]:
+    """Write one bag's figures into ``out``, as the headless runner does."""
+    from wmr_planner.spline import plan_path
+    from wmr_tracking.plots import write_series_figures
+
+    plan = bag.run.plan
+    assert plan is not None  # a series was built from it
+    try:
+        path = plan_path(bag.scenario.planner)
+        return write_series_figures(
+            bag.series,
+            out,
+            path=path,
+            fuzzy=bag.scenario.fuzzy,
+            plan_xy=(plan.x, plan.y),
+            kappa_max=bag.scenario.planner.kappa_max,
+        )
+    except (ValueError, OSError) as exc:
+        raise PlotError(f"cannot draw bag {bag.run.path}: {exc}") from None
+
+
+def plot_many(bags: Sequence[BagRun], out: Path, name: str) -> list[Path]:
+    """Overlay the bags' series in ``plots.compare``'s figures (nothing without a bag)."""
+    if not bags:
+        return []
+    from dataclasses import replace
+
+    from wmr_tracking.plots import compare
+
+    names = [b.series.name for b in bags]
+    if len(set(names)) < len(names):  # tell same-scenario runs apart by their bags
+        names = [f"{b.series.name} [{b.run.path.name}]" for b in bags]
+    series = [replace(b.series, name=n) for b, n in zip(bags, _labels(names), strict=True)]
+    try:
+        return compare(series, out, name)
+    except (ValueError, OSError) as exc:
+        raise PlotError(f"cannot draw the comparison: {exc}") from None
+
+
+def parser() -> argparse.ArgumentParser:
+    """Return the parser of ``plot``."""
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Figures and metrics of recorded runs (rosbag2 bags), or their comparison.",
+    )
+    p.add_argument("bag", type=Path, metavar="BAG", help="a bag directory (or .mcap/.db3 file)")
+    p.add_argument(
+        "inputs",
+        type=Path,
+        nargs="*",
+        metavar="INPUT",
+        help="more bags, or results JSON files (*.json): compare them all",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="where figures go")
+    p.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help="scenario file or name (default: the one the bag's /wmr/run_info carries)",
+    )
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the metrics here")
+    p.add_argument(
+        "--name",
+        default="comparison",
+        help="file name stem of the comparison figures (default: comparison)",
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``plot``; return the exit code."""
+    ns = parser().parse_args(argv)
+    paths: list[Path] = [ns.bag, *ns.inputs]
+    try:
+        if len(paths) == 1:
+            if ns.bag.suffix == ".json":
+                raise PlotError(f"{ns.bag}: one input must be a bag (a JSON result has no series)")
+            bag = load_bag(ns.bag, ns.scenario)
+            print(format_table(bag.results), flush=True)
+            output: Any = bag.results
+            written = plot_one(bag, ns.out)
+        else:
+            bags: list[BagRun] = []
+            columns: list[tuple[str, dict[str, Any]]] = []
+            for path in paths:
+                if path.suffix == ".json":
+                    results = load_json_result(path)
+                else:
+                    bags.append(load_bag(path, ns.scenario))
+                    results = bags[-1].results
+                columns.append((path.name, results))
+            print(comparison_table(columns), flush=True)
+            output = [results for _, results in columns]
+            written = plot_many(bags, ns.out, ns.name)
+        if ns.json:
+            ns.json.parent.mkdir(parents=True, exist_ok=True)
+            ns.json.write_text(json.dumps(output, indent=2) + "\n", encoding="utf-8")
+    except PlotError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
+        return 1
+    for path in written:
+        print(f"figure written to {path}")
+    if ns.json:
+        print(f"metrics written to {ns.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

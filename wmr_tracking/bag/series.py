@@ -1,0 +1,400 @@
+"""A recorded run read back from its bag: the TrackingSeries, the plan and the run's identity.
+
+No rclpy here: :class:`~wmr_tracking.bag.storage.BagReader` reads the bag and rosbags'
+Jazzy type store deserializes the CDR messages. The series is assembled as the
+launcher's observer assembles it from the live topics, so a bag and the run it
+recorded give the same numbers:
+
+- ``/odom`` (nav_msgs/Odometry) gives the pose (x, y, θ) and θ̇ at each stamp t_k;
+- ``/joint_states`` (sensor_msgs/JointState) gives φ1 and φ̇1 (the first joint) at t_k,
+  and, in the message stamped t_{k+1}, the efforts τ1, τ2 applied over [t_k, t_{k+1});
+- ``/cmd_vel`` (geometry_msgs/TwistStamped) gives (v_c, w_c) answering the state at t_k;
+- ``/plan`` (nav_msgs/Path, the last valid one) gives the reference, evaluated at t_k;
+- ``/fcmac/fhat`` and ``/fcmac/E_hat`` (geometry_msgs/Vector3Stamped, published every few
+  steps) are held from their stamps on (zeros if the bag has none).
+
+A step is in the series when odometry, joints and a command of its stamp are in the
+bag and a later joint state (its torque) follows. Messages are keyed by their header
+stamps (sim time), so a state the sim re-published at start counts once.
+
+``/wmr/run_info`` (std_msgs/String holding a JSON document, published latched by the
+launcher) names the scenario and carries its file, so that the bag alone says how to
+draw it; :func:`run_info_json` writes that document and :class:`RunInfo` reads it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from itertools import pairwise
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from rosbags.typesys import Stores, get_typestore
+
+from wmr_planner.reference import MIN_SAMPLES, PublishedPlan, Reference
+from wmr_tracking.bag.storage import BagReader, BagReadError
+from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw
+from wmr_tracking.series import TrackingSeries
+
+RUN_INFO_TOPIC = "/wmr/run_info"
+"""The latched topic that identifies a run (std_msgs/String, JSON)."""
+
+RUN_INFO_KIND = "wmr_tracking/run_info"
+RUN_INFO_VERSION = 1
+
+ODOM = "/odom"
+JOINTS = "/joint_states"
+CMD = "/cmd_vel"
+PLAN = "/plan"
+FHAT = "/fcmac/fhat"
+E_HAT = "/fcmac/E_hat"
+
+REQUIRED_TOPICS = (ODOM, JOINTS, CMD, PLAN)
+"""Topics a bag must hold to give a series."""
+
+SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC)
+"""Every topic this module reads."""
+
+_TYPES = {
+    ODOM: "nav_msgs/msg/Odometry",
+    JOINTS: "sensor_msgs/msg/JointState",
+    CMD: "geometry_msgs/msg/TwistStamped",
+    PLAN: "nav_msgs/msg/Path",
+    FHAT: "geometry_msgs/msg/Vector3Stamped",
+    E_HAT: "geometry_msgs/msg/Vector3Stamped",
+    RUN_INFO_TOPIC: "std_msgs/msg/String",
+}
+
+Pair = tuple[float, float]
+Quad = tuple[float, float, float, float]
+
+
+class RunBagError(BagReadError):
+    """A bag can be read but does not hold a tracking run (a topic is missing or bad)."""
+
+
+# --- run info ------------------------------------------------------------------------
+
+
+def run_info_json(
+    *,
+    scenario: str,
+    scenario_source: str,
+    scenario_yaml: str,
+    a: float,
+    b: float,
+    control_rate_hz: float,
+    period_ns: int,
+    t_end_s: float,
+    fuzzy_compensator: bool,
+    graph: str,
+    mode: str,
+    executor: str,
+) -> str:
+    """The JSON document the launcher publishes on ``/wmr/run_info``.
+
+    ``scenario_yaml`` is the text of the scenario file (composed onto the default
+    configs when the bag is read); ``a``, ``b`` [m] are the robot's wheel radius and
+    half-track, ``period_ns`` the control period, ``t_end_s`` [s] the run's end.
+    """
+    return json.dumps(
+        {
+            "kind": RUN_INFO_KIND,
+            "version": RUN_INFO_VERSION,
+            "scenario": scenario,
+            "scenario_source": scenario_source,
+            "scenario_yaml": scenario_yaml,
+            "robot": {"a": a, "b": b},
+            "control_rate_hz": control_rate_hz,
+            "period_ns": period_ns,
+            "t_end_s": t_end_s,
+            "fuzzy_compensator": fuzzy_compensator,
+            "graph": graph,
+            "mode": mode,
+            "executor": executor,
+        }
+    )
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """The identity of a recorded run, from ``/wmr/run_info``."""
+
+    scenario: str
+    scenario_source: str
+    scenario_yaml: str
+    a: float
+    b: float
+    control_rate_hz: float
+    period_ns: int
+    t_end_s: float
+    fuzzy_compensator: bool
+    graph: str
+    mode: str
+    executor: str
+
+    @classmethod
+    def from_json(cls, text: str) -> RunInfo:
+        """Parse :func:`run_info_json`'s document; ``ValueError`` saying what is wrong."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"run info is not JSON: {exc}") from None
+        if not isinstance(data, dict) or data.get("kind") != RUN_INFO_KIND:
+            raise ValueError(f"run info is not a {RUN_INFO_KIND} document")
+        if data.get("version") != RUN_INFO_VERSION:
+            raise ValueError(f"run info version {data.get('version')!r} is not {RUN_INFO_VERSION}")
+        try:
+            info = cls(
+                scenario=str(data["scenario"]),
+                scenario_source=str(data["scenario_source"]),
+                scenario_yaml=str(data["scenario_yaml"]),
+                a=float(data["robot"]["a"]),
+                b=float(data["robot"]["b"]),
+                control_rate_hz=float(data["control_rate_hz"]),
+                period_ns=int(data["period_ns"]),
+                t_end_s=float(data["t_end_s"]),
+                fuzzy_compensator=bool(data["fuzzy_compensator"]),
+                graph=str(data["graph"]),
+                mode=str(data["mode"]),
+                executor=str(data["executor"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"run info lacks or has a bad {exc}") from None
+        if not (info.a > 0.0 and info.b > 0.0 and info.period_ns > 0):
+            raise ValueError("run info: a, b and period_ns must be > 0")
+        return info
+
+
+# --- decoding ------------------------------------------------------------------------
+
+
+def _stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def plan_from_path(msg: Any) -> PublishedPlan:
+    """The timed samples of a deserialized nav_msgs/Path; ``ValueError`` if it is no plan.
+
+    The same checks as the nodes make (enough poses, finite, non-zero quaternions,
+    strictly increasing stamps), so the bag's reference is the one the nodes used.
+    """
+    n = len(msg.poses)
+    if n < MIN_SAMPLES:
+        raise ValueError(f"a plan needs at least {MIN_SAMPLES} timed poses, got {n}")
+    t_ns = np.empty(n, dtype=np.int64)
+    xs = np.empty(n)
+    ys = np.empty(n)
+    th = np.empty(n)
+    for i, pose in enumerate(msg.poses):
+        p = pose.pose.position
+        q = pose.pose.orientation
+        if not _finite(p.x, p.y, q.x, q.y, q.z, q.w):
+            raise ValueError(f"pose {i} has a non-finite value")
+        if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
+            raise ValueError(f"pose {i} has a zero quaternion")
+        t_ns[i] = _stamp_ns(pose.header)
+        xs[i] = p.x
+        ys[i] = p.y
+        th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+    if np.any(np.diff(t_ns) <= 0):
+        raise ValueError("pose stamps must strictly increase")
+    return PublishedPlan(t_ns, xs, ys, th)
+
+
+@dataclass
+class RecordedRun:
+    """What a bag holds of a run, keyed by header stamps [ns of sim time].
+
+    ``odom``: (x, y, θ, θ̇); ``joints``: (φ1, φ̇1, τ1, τ2) as published at that stamp;
+    ``cmd``: (v_c, w_c); ``fhat``, ``E``: (row 1, row 2). ``plan`` is the last valid
+    plan and ``reference`` the reference rebuilt from it; ``info`` is the run info (None
+    if the bag has none); ``skipped`` counts the messages left out per topic (non-finite
+    or incomplete); ``counts`` the messages per topic read, from the bag's index.
+    """
+
+    path: Path
+    odom: dict[int, Quad] = field(default_factory=dict)
+    joints: dict[int, Quad] = field(default_factory=dict)
+    cmd: dict[int, Pair] = field(default_factory=dict)
+    fhat: dict[int, Pair] = field(default_factory=dict)
+    E: dict[int, Pair] = field(default_factory=dict)
+    plan: PublishedPlan | None = None
+    reference: Reference | None = None
+    info: RunInfo | None = None
+    skipped: dict[str, int] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def steps(self) -> tuple[list[int], dict[int, int]]:
+        """The stamps of the complete control steps, in order, and each one's next joint stamp."""
+        following = dict(pairwise(sorted(self.joints)))
+        stamps = sorted(
+            ns for ns in self.odom if ns in self.joints and ns in self.cmd and ns in following
+        )
+        return stamps, following
+
+    def missing_steps(self, period_ns: int, end_ns: int) -> int:
+        """How many control steps in [0, end) lack odometry, joints or a command."""
+        return sum(
+            1
+            for ns in range(0, end_ns, period_ns)
+            if ns not in self.odom or ns not in self.joints or ns not in self.cmd
+        )
+
+    def series(self, name: str, a: float, b: float) -> TrackingSeries:
+        """The run as a TrackingSeries, as the launcher's observer builds it."""
+        reference = self.reference
+        if reference is None:
+            raise RunBagError(f"bag {self.path} holds no valid plan on {PLAN}")
+        stamps, following = self.steps()
+        if len(stamps) < 2:
+            raise RunBagError(
+                f"bag {self.path} holds only {len(stamps)} complete control steps "
+                f"(odometry, joint state and command of one stamp, and a later joint state)"
+            )
+        t = np.array(stamps, dtype=np.int64) / 1e9
+        odom = np.array([self.odom[ns] for ns in stamps])
+        joints = np.array([self.joints[ns] for ns in stamps])
+        effort = np.array([self.joints[following[ns]][2:] for ns in stamps])
+        cmd = np.array([self.cmd[ns] for ns in stamps])
+        ref = reference.evaluate(t)
+        fhat = _held(self.fhat, stamps)
+        E = _held(self.E, stamps)
+        return TrackingSeries(
+            name=name,
+            a=a,
+            b=b,
+            t=t,
+            x=odom[:, 0],
+            y=odom[:, 1],
+            theta=np.unwrap(odom[:, 2]),
+            phi1=joints[:, 0],
+            dphi1=joints[:, 1],
+            dtheta=odom[:, 3],
+            x_d=ref.x,
+            y_d=ref.y,
+            theta_d=ref.theta,
+            v_d=ref.v,
+            w_d=ref.omega,
+            v_c=cmd[:, 0],
+            w_c=cmd[:, 1],
+            tau1=effort[:, 0],
+            tau2=effort[:, 1],
+            fhat1=fhat[:, 0],
+            fhat2=fhat[:, 1],
+            E1=E[:, 0],
+            E2=E[:, 1],
+        )
+
+
+def _held(table: Mapping[int, Pair], stamps: list[int]) -> NDArray[np.float64]:
+    """The latest value at or before each stamp (the first value before it appears)."""
+    if not table:
+        return np.zeros((len(stamps), 2))
+    keys = np.array(sorted(table), dtype=np.int64)
+    values = np.array([table[k] for k in keys])
+    idx = np.clip(np.searchsorted(keys, np.array(stamps), side="right") - 1, 0, None)
+    out: NDArray[np.float64] = values[idx]
+    return out
+
+
+class _Decoder:
+    """Fills a RecordedRun from raw messages."""
+
+    def __init__(self, run: RecordedRun) -> None:
+        self.run = run
+        self.store = get_typestore(Stores.ROS2_JAZZY)
+
+    def skip(self, topic: str) -> None:
+        self.run.skipped[topic] = self.run.skipped.get(topic, 0) + 1
+
+    def add(self, topic: str, data: bytes) -> None:
+        run = self.run
+        msg: Any = self.store.deserialize_cdr(data, _TYPES[topic])
+        if topic == ODOM:
+            p = msg.pose.pose.position
+            q = msg.pose.pose.orientation
+            lin = msg.twist.twist.linear
+            ang = msg.twist.twist.angular
+            if not _finite(p.x, p.y, q.x, q.y, q.z, q.w, lin.x, ang.z):
+                self.skip(topic)
+                return
+            theta = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+            run.odom[_stamp_ns(msg.header)] = (p.x, p.y, theta, ang.z)
+        elif topic == JOINTS:
+            if len(msg.position) < 1 or len(msg.velocity) < 1 or len(msg.effort) < 2:
+                self.skip(topic)
+                return
+            run.joints[_stamp_ns(msg.header)] = (
+                float(msg.position[0]),
+                float(msg.velocity[0]),
+                float(msg.effort[0]),
+                float(msg.effort[1]),
+            )
+        elif topic == CMD:
+            run.cmd[_stamp_ns(msg.header)] = (msg.twist.linear.x, msg.twist.angular.z)
+        elif topic in (FHAT, E_HAT):
+            table = run.fhat if topic == FHAT else run.E
+            table[_stamp_ns(msg.header)] = (msg.vector.x, msg.vector.y)
+        elif topic == PLAN:
+            try:
+                plan = plan_from_path(msg)
+                run.reference = plan.reference()
+                run.plan = plan
+            except ValueError:
+                self.skip(topic)  # the nodes keep the previous plan too
+        elif topic == RUN_INFO_TOPIC:
+            try:
+                run.info = RunInfo.from_json(msg.data)
+            except ValueError as exc:
+                raise RunBagError(f"bag {run.path}: bad {RUN_INFO_TOPIC}: {exc}") from None
+
+
+def read_run(path: str | os.PathLike[str]) -> RecordedRun:
+    """Read the run a bag recorded; :class:`BagReadError` (or :class:`RunBagError`) if not.
+
+    The bag must hold ``/odom``, ``/joint_states``, ``/cmd_vel`` and ``/plan`` with their
+    usual types; the other topics it reads are optional.
+    """
+    with BagReader(path) as reader:
+        run = RecordedRun(Path(path))
+        missing = [t for t in REQUIRED_TOPICS if t not in reader.topics]
+        if missing:
+            have = ", ".join(sorted(reader.topics)) or "none"
+            raise RunBagError(
+                f"bag {run.path} is not a tracking run: it lacks {', '.join(missing)} "
+                f"(its topics: {have})"
+            )
+        wanted = [t for t in SERIES_TOPICS if t in reader.topics]
+        for topic in wanted:
+            if reader.topics[topic].type != _TYPES[topic]:
+                raise RunBagError(
+                    f"bag {run.path}: {topic} is {reader.topics[topic].type}, "
+                    f"expected {_TYPES[topic]}"
+                )
+            run.counts[topic] = reader.topics[topic].message_count
+        decoder = _Decoder(run)
+        for message in reader.messages(wanted):
+            try:
+                decoder.add(message.topic, message.data)
+            except RunBagError:
+                raise
+            except Exception as exc:  # rosbags' deserializer: truncated or garbled CDR
+                raise RunBagError(
+                    f"bag {run.path}: a {message.topic} message cannot be decoded: "
+                    f"{str(exc).strip() or type(exc).__name__}"
+                ) from None
+    for topic in REQUIRED_TOPICS:
+        if not run.counts.get(topic):
+            raise RunBagError(f"bag {run.path} holds no {topic} messages")
+    return run
