@@ -9,11 +9,14 @@ fuzzy_node:
 fcmac_node:
   use_stamped: true         # expect TwistStamped on cmd_vel (false: plain Twist, latest one is used)
   left_joint: left_wheel_joint
+  right_joint: right_wheel_joint
   odom_timeout: 0.5         # [s] wall time without odometry after which zero torque is published
   diagnostics_every: 10     # publish the diagnostics every N control steps
 sim_node:
   mode: lockstep            # lockstep: step when the torque answering the last state arrives;
                             # realtime: step on a wall-clock timer, holding the last torque
+  lockstep_input: stamped   # lockstep answers: stamped (wheel_torques_stamped, matched to the
+                            # state by its stamp) or plain (wheel_torques, the next message)
   t_end: 0.0                # [s] stop stepping at this sim time (0: never)
   torque_timeout: 0.1       # [s] wall time: in realtime, an older torque is replaced by zero
   answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque

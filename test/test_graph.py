@@ -51,6 +51,7 @@ TOPICS = {
     "/plan": "nav_msgs/msg/Path",
     "/cmd_vel": "geometry_msgs/msg/TwistStamped",
     "/wheel_torques": "std_msgs/msg/Float64MultiArray",
+    "/wheel_torques_stamped": "sensor_msgs/msg/JointState",
     "/odom": "nav_msgs/msg/Odometry",
     "/joint_states": "sensor_msgs/msg/JointState",
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -177,14 +178,17 @@ def test_graph_introspection(probe: Probe, tmp_path: Path) -> None:
         # who subscribes what
         subscribers = {
             t: sorted(i.node_name for i in probe.node.get_subscriptions_info_by_topic(t))
-            for t in ("/plan", "/odom", "/joint_states", "/cmd_vel", "/wheel_torques")
-        }
+            for t in ("/plan", "/odom", "/joint_states", "/cmd_vel", "/wheel_torques",
+                      "/wheel_torques_stamped")
+        }  # fmt: skip
         assert subscribers == {
             "/plan": ["fcmac_node", "fuzzy_node"],
             "/odom": ["fcmac_node", "fuzzy_node"],
             "/joint_states": ["fcmac_node"],
             "/cmd_vel": ["fcmac_node"],
-            "/wheel_torques": ["sim_node"],
+            # in lockstep the sim takes the stamped answers; the plain topic is for others
+            "/wheel_torques": [],
+            "/wheel_torques_stamped": ["sim_node"],
         }
         assert all(p.popen.poll() is None for p in procs)
 

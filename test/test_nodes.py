@@ -346,6 +346,7 @@ class FcmacRig:
         self.h = h
         self.node: FcmacNode = h.add(FcmacNode(h.context, parameter_overrides=params(**overrides)))
         self.tau = h.collect(Float64MultiArray, "wheel_torques")
+        self.stamped = h.collect(JointState, "wheel_torques_stamped")
         self.pub_plan = h.publisher(PathMsg, "plan", PLAN_QOS)
         self.pub_odom = h.publisher(Odometry, "odom")
         self.pub_joints = h.publisher(JointState, "joint_states")
@@ -366,11 +367,18 @@ class FcmacRig:
              answers: int = 1, **kwargs: Any) -> None:  # fmt: skip
         o, j, c = self.inputs(ns, **kwargs)
         want = len(self.tau) + answers
+        want_stamped = len(self.stamped) + answers
         self.pub_odom.publish(odom_msg or o)
         self.pub_joints.publish(joint_msg or j)
         self.pub_cmd.publish(cmd_msg or c)
         if answers:
             self.h.spin_until(lambda: len(self.tau) >= want, "wheel_torques")
+            self.h.spin_until(lambda: len(self.stamped) >= want_stamped, "wheel_torques_stamped")
+            # the stamped copy answers exactly this state, with the same efforts
+            last = self.stamped[-1]
+            assert msgs.time_to_ns(last.header.stamp) == ns
+            assert list(last.name) == ["left_wheel_joint", "right_wheel_joint"]
+            assert tuple(last.effort) in {tuple(m.data) for m in self.tau[-answers:]}
 
 
 def nan_case(kind: str, ns: int) -> dict[str, Any]:
@@ -584,9 +592,12 @@ def scenario_file(tmp_path: Path, rate: float) -> str:
     return str(path)
 
 
-def test_sim_lockstep_non_finite_torque_steps_with_zero(harness: Harness) -> None:
+def test_sim_lockstep_plain_non_finite_torque_steps_with_zero(harness: Harness) -> None:
     sim: SimNode = harness.add(
-        SimNode(harness.context, parameter_overrides=params(answer_timeout=60.0))
+        SimNode(
+            harness.context,
+            parameter_overrides=params(answer_timeout=60.0, lockstep_input="plain"),
+        )
     )
     states = harness.collect(JointState, "joint_states")
     pub = harness.publisher(Float64MultiArray, "wheel_torques")
@@ -607,6 +618,41 @@ def test_sim_lockstep_non_finite_torque_steps_with_zero(harness: Harness) -> Non
     assert efforts[2 * MS] == (0.0, 0.0)
     assert efforts[3 * MS] == (0.0, 0.0)
     assert all(math.isfinite(v) for m in states for v in m.position)
+
+
+def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -> None:
+    sim: SimNode = harness.add(
+        SimNode(harness.context, parameter_overrides=params(answer_timeout=60.0))
+    )
+    names = ("left_wheel_joint", "right_wheel_joint")
+    states = harness.collect(JointState, "joint_states")
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
+    plain = harness.publisher(Float64MultiArray, "wheel_torques")
+    harness.matched(pub)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    # the plain topic is not an answer in stamped lockstep, nor is an answer to another state
+    plain.publish(msgs.torques(9.0, 9.0))
+    pub.publish(msgs.stamped_torques(5 * MS, names, 7.0, 7.0))
+    harness.spin_for(0.3)
+    assert sim.k == 0 and sim.ignored_answers == 1
+    pub.publish(msgs.stamped_torques(0, names, 5.0, -5.0))
+    harness.spin_until(lambda: sim.k == 1, "step 1")
+    # a late duplicate of the answer to t_0 does not step the sim again
+    pub.publish(msgs.stamped_torques(0, names, 5.0, -5.0))
+    harness.spin_for(0.3)
+    assert sim.k == 1 and sim.ignored_answers == 2
+    bad = msgs.stamped_torques(1 * MS, names, math.nan, 1.0)
+    pub.publish(bad)
+    harness.spin_until(lambda: sim.k == 2, "step 2")
+    line = harness.wait_log("sim_node", "ignoring wheel_torques_stamped", ERROR)
+    assert "applying zero torque" in line
+    pub.publish(msgs.stamped_torques(2 * MS, ("left", "right"), 1.0, 2.0))
+    harness.spin_until(lambda: sim.k == 3, "step 3")
+    harness.spin_until(lambda: len(states) >= 4, "the states")
+    efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
+    assert efforts[1 * MS] == (5.0, -5.0)
+    assert efforts[2 * MS] == (0.0, 0.0)
+    assert efforts[3 * MS] == (0.0, 0.0)
 
 
 def test_sim_realtime_steps_holds_and_times_out(harness: Harness, tmp_path: Path) -> None:

@@ -5,7 +5,9 @@ with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), `
 (θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d). When the three state
 messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
 ``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
-forward_command_controller (effort) layout. Each stamp is answered once.
+forward_command_controller (effort) layout, and the same efforts on
+``wheel_torques_stamped`` (sensor_msgs/JointState stamped with the state they answer,
+which the sim uses in lockstep). Each stamp is answered once.
 
 Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped):
 ``fcmac/fhat`` (x = f̂1, y = f̂2 [rad/s²]), ``fcmac/E_hat`` (x = Ê1, y = Ê2),
@@ -69,6 +71,9 @@ class FcmacNodeOptions:
 
     use_stamped: bool = spec("cmd_vel is TwistStamped (false: Twist)", read_only=True)
     left_joint: str = spec("joint whose position and velocity are φ1, φ̇1", read_only=True)
+    right_joint: str = spec(
+        "the right wheel's joint, named in wheel_torques_stamped", read_only=True
+    )
     odom_timeout: float = spec(
         "wall time without odometry before zero torque", "s", low=1e-3, high=3600.0
     )
@@ -77,8 +82,10 @@ class FcmacNodeOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.use_stamped, bool):
             raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
-        if not isinstance(self.left_joint, str) or not self.left_joint:
-            raise ValueError(f"left_joint must be a non-empty string, got {self.left_joint!r}")
+        for name in ("left_joint", "right_joint"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value:
+                raise ValueError(f"{name} must be a non-empty string, got {value!r}")
         checks.positive("odom_timeout", self.odom_timeout)
         checks.integer("diagnostics_every", self.diagnostics_every, 1)
 
@@ -107,6 +114,7 @@ class FcmacNode(Node):
         self._active = False
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
+        self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
         self.pub_fhat = self.create_publisher(Vector3Stamped, "fcmac/fhat", 10)
         self.pub_E = self.create_publisher(Vector3Stamped, "fcmac/E_hat", 10)
         self.pub_wnorm = self.create_publisher(Vector3Stamped, "fcmac/weights_norm", 10)
@@ -186,7 +194,7 @@ class FcmacNode(Node):
         if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
             self._fault(f"controller produced a non-finite torque {tau}", ns)
             return
-        self.pub_tau.publish(msgs.torques(*tau))
+        self._publish_torques(ns, tau)
         self._active = True
         if info.saturated:
             self.get_logger().warn("torque limit reached", throttle_duration_sec=2.0)
@@ -205,7 +213,15 @@ class FcmacNode(Node):
         self.get_logger().error(f"{what}; publishing zero torque", throttle_duration_sec=1.0)
         if ns > self.answered_ns:
             self._forget_up_to(ns)
-            self.pub_tau.publish(msgs.torques(0.0, 0.0))
+            self._publish_torques(ns, (0.0, 0.0))
+
+    def _publish_torques(self, ns: int, tau: tuple[float, float]) -> None:
+        """The answer to the state at ``ns``, on both torque topics."""
+        opts = self._options.config
+        self.pub_tau.publish(msgs.torques(*tau))
+        self.pub_tau_stamped.publish(
+            msgs.stamped_torques(ns, (opts.left_joint, opts.right_joint), *tau)
+        )
 
     def _watchdog(self) -> None:
         # Stale means no new odometry since the last answer; while an odometry message
@@ -217,6 +233,7 @@ class FcmacNode(Node):
                 f"odometry stale for {stale:.2f} s: publishing zero torque",
                 throttle_duration_sec=2.0,
             )
+            # plain topic only: this answers no state, a lockstep sim must not step on it
             self.pub_tau.publish(msgs.torques(0.0, 0.0))
 
     def _publish_diagnostics(self, ns: int, info: StepInfo) -> None:

@@ -1,6 +1,8 @@
 """sim_node: integrates the robot and publishes /clock, odom and joint_states.
 
-Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m). Publishes
+Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m) and, in
+lockstep, ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
+state they answer; an answer to any other state is ignored). Publishes
 ``odom`` (nav_msgs/Odometry of Q_r, odom -> base_link), ``joint_states`` (both wheels:
 position, velocity, and the effort applied over the last step) and ``/clock``.
 
@@ -41,6 +43,7 @@ from wmr_tracking.ros.params import ConfigParameters
 # yet, since reliable KEEP_LAST has no flow control.
 STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 MODES = ("lockstep", "realtime")
+LOCKSTEP_INPUTS = ("stamped", "plain")
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,11 @@ class SimNodeOptions:
     """Options of sim_node (config/nodes.yaml, section sim_node)."""
 
     mode: str = spec("lockstep or realtime", read_only=True)
+    lockstep_input: str = spec(
+        "lockstep answers: stamped (wheel_torques_stamped, matched by stamp) or plain "
+        "(wheel_torques, taken as the answer to the last state)",
+        read_only=True,
+    )
     t_end: float = spec("stop stepping at this sim time; 0: never", "s", low=0.0, high=1e9)
     torque_timeout: float = spec(
         "realtime: wall time after which the last torque is replaced by zero",
@@ -75,6 +83,7 @@ class SimNodeOptions:
 
     def __post_init__(self) -> None:
         checks.one_of("mode", self.mode, MODES)
+        checks.one_of("lockstep_input", self.lockstep_input, LOCKSTEP_INPUTS)
         checks.nonnegative("t_end", self.t_end)
         checks.positive("torque_timeout", self.torque_timeout)
         checks.positive("answer_timeout", self.answer_timeout)
@@ -112,7 +121,13 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", 10)
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
-        self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
+        if self.options.mode == "lockstep" and self.options.lockstep_input == "stamped":
+            self.create_subscription(
+                JointState, "wheel_torques_stamped", self._on_torque_stamped, STATE_QOS
+            )
+        else:
+            self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
+        self.ignored_answers = 0
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.options.mode == "lockstep":
             self.create_timer(0.05, self._watchdog, clock=steady)
@@ -189,6 +204,23 @@ class SimNode(Node):
         else:
             self.tau = tau
             self.tau_wall = time.monotonic()
+
+    def _on_torque_stamped(self, msg: JointState) -> None:
+        ns = msgs.time_to_ns(msg.header.stamp)
+        if self.finished or ns != self.t_ns:
+            self.ignored_answers += 1
+            self.get_logger().debug(
+                f"ignoring an answer to {ns} ns, the state is at {self.t_ns} ns"
+            )
+            return
+        names = (self.options.left_joint, self.options.right_joint)
+        try:
+            _, tau1, tau2 = msgs.stamped_torque_values(msg, names)
+        except ValueError as err:
+            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
+            tau1, tau2 = 0.0, 0.0
+        self._answered_once = True
+        self._step((tau1, tau2))
 
     def _watchdog(self) -> None:
         if self.finished:

@@ -197,6 +197,7 @@ def run_graph(
     end = scenario_end(scenario, t_end)
     period_ns = scenario.sim.period_ns
     end_ns = round(end * 1e9 / period_ns) * period_ns
+    end = end_ns / 1e9  # on the control grid, so that the sim makes exactly end_ns/period steps
     recording = record is not None
     if record is not None:
         try:

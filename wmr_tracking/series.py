@@ -7,12 +7,18 @@ judged by the same code.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import NDArray
 
+from wmr_planner.reference import Reference
+
 Array = NDArray[np.float64]
+Pair = tuple[float, float]
+Quad = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -65,3 +71,94 @@ class TrackingSeries:
     def dphi1_d(self) -> Array:
         """The planned left-wheel rate φ̇1_d = (v_d − b w_d)/a [rad/s]."""
         return (self.v_d - self.b * self.w_d) / self.a
+
+
+@dataclass
+class RunTables:
+    """A run's messages as the graph publishes them, keyed by header stamp [ns of sim time].
+
+    ``odom``: (x, y, θ, θ̇); ``joints``: (φ1, φ̇1, τ1, τ2) as published at that stamp, so
+    the torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1};
+    ``cmd``: (v_c, w_c); ``fhat``, ``E``: (row 1, row 2), held between messages;
+    ``reference``: rebuilt from the last valid plan. Filled by the launcher's observer
+    and by the bag reader alike, so both assemble the same series.
+    """
+
+    odom: dict[int, Quad] = field(default_factory=dict)
+    joints: dict[int, Quad] = field(default_factory=dict)
+    cmd: dict[int, Pair] = field(default_factory=dict)
+    fhat: dict[int, Pair] = field(default_factory=dict)
+    E: dict[int, Pair] = field(default_factory=dict)
+    reference: Reference | None = None
+
+    def steps(self) -> tuple[list[int], dict[int, int]]:
+        """The stamps of the complete control steps, in order, and each one's next joint stamp."""
+        following = dict(pairwise(sorted(self.joints)))
+        stamps = sorted(
+            ns for ns in self.odom if ns in self.joints and ns in self.cmd and ns in following
+        )
+        return stamps, following
+
+    def missing_steps(self, period_ns: int, end_ns: int) -> int:
+        """How many control steps in [0, end) lack odometry, joints or a command."""
+        return sum(
+            1
+            for ns in range(0, end_ns, period_ns)
+            if ns not in self.odom or ns not in self.joints or ns not in self.cmd
+        )
+
+    def series(self, name: str, a: float, b: float) -> TrackingSeries:
+        """The run on its complete control steps; ``ValueError`` if there is nothing to show."""
+        reference = self.reference
+        if reference is None:
+            raise ValueError("no valid plan was received")
+        stamps, following = self.steps()
+        if len(stamps) < 2:
+            raise ValueError(
+                f"only {len(stamps)} complete control steps (odometry, joint state and "
+                "command of one stamp, and a later joint state)"
+            )
+        t = np.array(stamps, dtype=np.int64) / 1e9
+        odom = np.array([self.odom[ns] for ns in stamps])
+        joints = np.array([self.joints[ns] for ns in stamps])
+        effort = np.array([self.joints[following[ns]][2:] for ns in stamps])
+        cmd = np.array([self.cmd[ns] for ns in stamps])
+        ref = reference.evaluate(t)
+        fhat = _held(self.fhat, stamps)
+        E = _held(self.E, stamps)
+        return TrackingSeries(
+            name=name,
+            a=a,
+            b=b,
+            t=t,
+            x=odom[:, 0],
+            y=odom[:, 1],
+            theta=np.unwrap(odom[:, 2]),
+            phi1=joints[:, 0],
+            dphi1=joints[:, 1],
+            dtheta=odom[:, 3],
+            x_d=ref.x,
+            y_d=ref.y,
+            theta_d=ref.theta,
+            v_d=ref.v,
+            w_d=ref.omega,
+            v_c=cmd[:, 0],
+            w_c=cmd[:, 1],
+            tau1=effort[:, 0],
+            tau2=effort[:, 1],
+            fhat1=fhat[:, 0],
+            fhat2=fhat[:, 1],
+            E1=E[:, 0],
+            E2=E[:, 1],
+        )
+
+
+def _held(table: Mapping[int, Pair], stamps: list[int]) -> Array:
+    """The latest value at or before each stamp (the first value before it appears)."""
+    if not table:
+        return np.zeros((len(stamps), 2))
+    keys = np.array(sorted(table), dtype=np.int64)
+    values = np.array([table[k] for k in keys])
+    idx = np.clip(np.searchsorted(keys, np.array(stamps), side="right") - 1, 0, None)
+    out: Array = values[idx]
+    return out

@@ -27,20 +27,17 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from rosbags.typesys import Stores, get_typestore
 
-from wmr_planner.reference import MIN_SAMPLES, PublishedPlan, Reference
+from wmr_planner.reference import MIN_SAMPLES, PublishedPlan
 from wmr_tracking.bag.storage import BagReader, BagReadError
 from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw
-from wmr_tracking.series import TrackingSeries
+from wmr_tracking.series import RunTables, TrackingSeries
 
 RUN_INFO_TOPIC = "/wmr/run_info"
 """The latched topic that identifies a run (std_msgs/String, JSON)."""
@@ -70,9 +67,6 @@ _TYPES = {
     E_HAT: "geometry_msgs/msg/Vector3Stamped",
     RUN_INFO_TOPIC: "std_msgs/msg/String",
 }
-
-Pair = tuple[float, float]
-Quad = tuple[float, float, float, float]
 
 
 class RunBagError(BagReadError):
@@ -213,99 +207,26 @@ def plan_from_path(msg: Any) -> PublishedPlan:
 
 
 @dataclass
-class RecordedRun:
-    """What a bag holds of a run, keyed by header stamps [ns of sim time].
+class RecordedRun(RunTables):
+    """What a bag holds of a run: the run's tables (see ``RunTables``) and about the bag.
 
-    ``odom``: (x, y, θ, θ̇); ``joints``: (φ1, φ̇1, τ1, τ2) as published at that stamp;
-    ``cmd``: (v_c, w_c); ``fhat``, ``E``: (row 1, row 2). ``plan`` is the last valid
-    plan and ``reference`` the reference rebuilt from it; ``info`` is the run info (None
-    if the bag has none); ``skipped`` counts the messages left out per topic (non-finite
-    or incomplete); ``counts`` the messages per topic read, from the bag's index.
+    ``plan`` is the last valid plan (``reference`` is rebuilt from it); ``info`` the run
+    info (None if the bag has none); ``skipped`` counts the messages left out per topic
+    (non-finite or incomplete); ``counts`` the messages per topic read, from the index.
     """
 
-    path: Path
-    odom: dict[int, Quad] = field(default_factory=dict)
-    joints: dict[int, Quad] = field(default_factory=dict)
-    cmd: dict[int, Pair] = field(default_factory=dict)
-    fhat: dict[int, Pair] = field(default_factory=dict)
-    E: dict[int, Pair] = field(default_factory=dict)
+    path: Path = Path()
     plan: PublishedPlan | None = None
-    reference: Reference | None = None
     info: RunInfo | None = None
     skipped: dict[str, int] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
 
-    def steps(self) -> tuple[list[int], dict[int, int]]:
-        """The stamps of the complete control steps, in order, and each one's next joint stamp."""
-        following = dict(pairwise(sorted(self.joints)))
-        stamps = sorted(
-            ns for ns in self.odom if ns in self.joints and ns in self.cmd and ns in following
-        )
-        return stamps, following
-
-    def missing_steps(self, period_ns: int, end_ns: int) -> int:
-        """How many control steps in [0, end) lack odometry, joints or a command."""
-        return sum(
-            1
-            for ns in range(0, end_ns, period_ns)
-            if ns not in self.odom or ns not in self.joints or ns not in self.cmd
-        )
-
     def series(self, name: str, a: float, b: float) -> TrackingSeries:
         """The run as a TrackingSeries, as the launcher's observer builds it."""
-        reference = self.reference
-        if reference is None:
-            raise RunBagError(f"bag {self.path} holds no valid plan on {PLAN}")
-        stamps, following = self.steps()
-        if len(stamps) < 2:
-            raise RunBagError(
-                f"bag {self.path} holds only {len(stamps)} complete control steps "
-                f"(odometry, joint state and command of one stamp, and a later joint state)"
-            )
-        t = np.array(stamps, dtype=np.int64) / 1e9
-        odom = np.array([self.odom[ns] for ns in stamps])
-        joints = np.array([self.joints[ns] for ns in stamps])
-        effort = np.array([self.joints[following[ns]][2:] for ns in stamps])
-        cmd = np.array([self.cmd[ns] for ns in stamps])
-        ref = reference.evaluate(t)
-        fhat = _held(self.fhat, stamps)
-        E = _held(self.E, stamps)
-        return TrackingSeries(
-            name=name,
-            a=a,
-            b=b,
-            t=t,
-            x=odom[:, 0],
-            y=odom[:, 1],
-            theta=np.unwrap(odom[:, 2]),
-            phi1=joints[:, 0],
-            dphi1=joints[:, 1],
-            dtheta=odom[:, 3],
-            x_d=ref.x,
-            y_d=ref.y,
-            theta_d=ref.theta,
-            v_d=ref.v,
-            w_d=ref.omega,
-            v_c=cmd[:, 0],
-            w_c=cmd[:, 1],
-            tau1=effort[:, 0],
-            tau2=effort[:, 1],
-            fhat1=fhat[:, 0],
-            fhat2=fhat[:, 1],
-            E1=E[:, 0],
-            E2=E[:, 1],
-        )
-
-
-def _held(table: Mapping[int, Pair], stamps: list[int]) -> NDArray[np.float64]:
-    """The latest value at or before each stamp (the first value before it appears)."""
-    if not table:
-        return np.zeros((len(stamps), 2))
-    keys = np.array(sorted(table), dtype=np.int64)
-    values = np.array([table[k] for k in keys])
-    idx = np.clip(np.searchsorted(keys, np.array(stamps), side="right") - 1, 0, None)
-    out: NDArray[np.float64] = values[idx]
-    return out
+        try:
+            return super().series(name, a, b)
+        except ValueError as err:
+            raise RunBagError(f"bag {self.path}: {err}") from None
 
 
 class _Decoder:
@@ -367,7 +288,7 @@ def read_run(path: str | os.PathLike[str]) -> RecordedRun:
     usual types; the other topics it reads are optional.
     """
     with BagReader(path) as reader:
-        run = RecordedRun(Path(path))
+        run = RecordedRun(path=Path(path))
         missing = [t for t in REQUIRED_TOPICS if t not in reader.topics]
         if missing:
             have = ", ".join(sorted(reader.topics)) or "none"

@@ -215,6 +215,32 @@ def torque_values(msg: Float64MultiArray) -> tuple[float, float]:
     return float(data[0]), float(data[1])
 
 
+def stamped_torques(ns: int, names: Sequence[str], tau1: float, tau2: float) -> JointState:
+    """sensor_msgs/JointState carrying the efforts [N m] that answer the state at ``ns``."""
+    msg = JointState()
+    msg.header.stamp = ns_to_time(ns)
+    msg.name = list(names)
+    msg.effort = [float(tau1), float(tau2)]
+    return msg
+
+
+def stamped_torque_values(msg: JointState, names: Sequence[str]) -> tuple[int, float, float]:
+    """(t [ns], τ1, τ2) of a stamped torque; ``ValueError`` unless both joints are finite."""
+    try:
+        i, j = (list(msg.name).index(n) for n in names)
+    except ValueError:
+        raise ValueError(
+            f"wheel_torques_stamped must name {list(names)}, got {list(msg.name)}"
+        ) from None
+    if len(msg.effort) <= max(i, j):
+        raise ValueError(
+            f"wheel_torques_stamped has {len(msg.effort)} efforts for {list(msg.name)}"
+        )
+    tau1, tau2 = float(msg.effort[i]), float(msg.effort[j])
+    _finite("wheel_torques_stamped", tau1, tau2)
+    return time_to_ns(msg.header.stamp), tau1, tau2
+
+
 def vector3(ns: int, x: float, y: float, z: float = 0.0, frame_id: str = "") -> Vector3Stamped:
     """geometry_msgs/Vector3Stamped, for diagnostics."""
     msg = Vector3Stamped()
