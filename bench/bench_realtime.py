@@ -60,6 +60,23 @@ def period_figures(label: str, stamps_ns: NDArray[np.int64], nominal_ms: float) 
     )
 
 
+def sleep_loop_stamps(period_s: float, count: int) -> NDArray[np.int64]:
+    """Wake-up times [ns] of a bare loop sleeping to absolute deadlines: the platform's floor.
+
+    Nothing else runs in it, so its jitter is what the machine (its scheduler, its
+    hypervisor) adds to any periodic task; the sim's cannot be better.
+    """
+    stamps = []
+    deadline = time.monotonic()
+    for _ in range(count):
+        deadline += period_s
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        stamps.append(time.monotonic_ns())
+    return np.array(stamps, dtype=np.int64)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
@@ -152,6 +169,8 @@ def main() -> int:
     data = np.array(rows[skip:], dtype=np.float64)
     source = np.array([r[0] for r in rows[skip:]], dtype=np.int64)
     received = np.array([r[1] for r in rows[skip:]], dtype=np.int64)
+    # the same number of periods of a bare sleep loop, measured right after the run
+    baseline = sleep_loop_stamps(nominal_ms / 1e3, min(source.size, 4000))
     stamp = np.array([r[2] for r in rows[skip:]], dtype=np.int64)
 
     load = os.getloadavg()
@@ -166,6 +185,7 @@ def main() -> int:
         f"{'jit p50':>9}{'jit p99':>9}{'jit max':>9}{'>1.5T':>7}"
     )
     print(period_figures("sim step (source stamp)", source, nominal_ms))
+    print(period_figures("baseline: plain sleep loop", baseline, nominal_ms))
     print(period_figures("odom arrival (receive)", received, nominal_ms))
     sim_s = (stamp[-1] - stamp[0]) / 1e9
     wall_s = (source[-1] - source[0]) / 1e9

@@ -11,8 +11,8 @@ t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers
 readers are matched, and re-published every ``startup_retry`` s until answered; later,
 without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
 graph survives a controller restart).
-realtime: step on a wall-clock timer at ``control_rate``, holding the last torque; a
-torque older than ``torque_timeout`` is replaced by zero, with a warning.
+realtime: step on a wall-clock (steady) timer at ``control_rate``, holding the last
+torque; a torque older than ``torque_timeout`` is replaced by zero, with a warning.
 """
 
 from __future__ import annotations

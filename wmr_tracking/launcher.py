@@ -394,8 +394,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--executor",
         choices=("events", "single"),
-        default="events",
-        help="rclpy executor of every node: EventsExecutor (default, fastest) or SingleThreaded",
+        help="rclpy executor of every node: EventsExecutor (the default in lockstep, fastest) "
+        "or SingleThreaded (the default in realtime: EventsExecutor was seen to drop "
+        "callbacks for seconds there)",
     )
     args = parser.parse_args(argv)
     import tempfile
@@ -408,7 +409,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         results, _ = run_graph(
             args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
-            timeout=args.timeout, log_dir=log_dir, executor_kind=args.executor,
+            timeout=args.timeout, log_dir=log_dir,
+            executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
             record=args.record,
         )  # fmt: skip
     except KeyboardInterrupt:
