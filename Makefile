@@ -41,8 +41,8 @@ test: install lint
 DEMO := results/demo
 demo: install
 	rm -rf $(DEMO) && mkdir -p $(DEMO)
-	@echo "demo: running fig9_a_200hz on the four-process graph, recording every topic..."
-	@$(BIN)/python launch/tracking.py --scenario fig9_a_200hz --record $(DEMO)/bag \
+	@echo "demo: running fig9_a_100hz on the four-process graph, recording every topic..."
+	@$(BIN)/python launch/tracking.py --scenario fig9_a_100hz --record $(DEMO)/bag \
 	  --json $(DEMO)/launcher.json --log-dir $(DEMO)/logs > $(DEMO)/launcher.txt \
 	  || { cat $(DEMO)/launcher.txt; exit 1; }
 	@echo "demo: figures and metrics from the bag:"

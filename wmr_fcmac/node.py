@@ -218,7 +218,8 @@ class FcmacNode(Node):
     def _publish_torques(self, ns: int, tau: tuple[float, float]) -> None:
         """The answer to the state at ``ns``, on both torque topics."""
         opts = self._options.config
-        self.pub_tau.publish(msgs.torques(*tau))
+        if self.pub_tau.get_subscription_count():  # in lockstep only a recorder reads it
+            self.pub_tau.publish(msgs.torques(*tau))
         self.pub_tau_stamped.publish(
             msgs.stamped_torques(ns, (opts.left_joint, opts.right_joint), *tau)
         )
