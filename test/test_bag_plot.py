@@ -201,7 +201,8 @@ def test_plot_compares_bags_and_results(
     args = [str(recorded.bag), str(other), str(result), "--out", str(out), "--name", "cmp"]
     assert plot_main(args) == 0
     text = capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == ["cmp_position_error.png", "cmp_torques.png"]
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["cmp_metrics.png", "cmp_position_error.png", "cmp_torques.png"]
     for path in out.iterdir():
         assert_png(path)
     header, *rows = text.splitlines()

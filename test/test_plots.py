@@ -240,3 +240,18 @@ def test_refuse_mismatched_inputs(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="inputs"):
         plots.membership_figure(cast(FuzzyConfig, wrong))
     assert not (tmp_path / "bad").exists()
+
+
+def test_metrics_comparison_of_json_results(tmp_path: Path) -> None:
+    from wmr_tracking.plots import compare_metrics, metrics_comparison_figure
+
+    a = {"position_error_final_m": 0.01, "position_error_rms_m": 0.02, "time_to_converge_s": 5.0,
+         "torque_peak_Nm": [10.0, 20.0], "torque_chatter_Nm_per_s": 600.0}  # fmt: skip
+    b = {**a, "time_to_converge_s": None, "torque_chatter_Nm_per_s": 17000.0}
+    path = compare_metrics([("sat", a), ("sgn", b)], tmp_path, "V")
+    assert path.name == "V_metrics.png"
+    with Image.open(path) as image:
+        assert image.format == "PNG"
+        assert np.asarray(image.convert("L")).std() > 5.0
+    with pytest.raises(ValueError, match="at least one run"):
+        metrics_comparison_figure([])

@@ -716,3 +716,65 @@ def compare(
     ax.set_title(f"Position error: {title} (cf. paper Figs. 13, 17, 21, 27)")
     error_path = _save(fig, out_dir / f"{stem}_position_error.png")
     return [torques, error_path]
+
+
+METRIC_BARS: tuple[tuple[str, str, str], ...] = (
+    ("position_error_final_m", "final position error [m]", "log"),
+    ("position_error_rms_m", "RMS position error, last half [m]", "log"),
+    ("time_to_converge_s", "time to converge [s]", "linear"),
+    ("torque_peak_Nm", "torque peak, left and right [N m]", "linear"),
+    ("torque_chatter_Nm_per_s", "torque variation Σ|Δτ| per second [N m/s]", "log"),
+)
+"""The metrics drawn side by side by ``metrics_comparison_figure``: key, axis label, scale."""
+
+
+def _as_list(raw: Any) -> list[Any]:
+    return list(raw) if isinstance(raw, list | tuple) else [raw]
+
+
+def _positive(value: Any) -> bool:
+    return isinstance(value, int | float) and math.isfinite(value) and value > 0
+
+
+def metrics_comparison_figure(columns: Sequence[tuple[str, Mapping[str, Any]]]) -> Figure:
+    """Grouped bars of several runs' metrics (bags, headless or launcher JSON results).
+
+    ``columns`` are (label, results) with the keys of the headless runner's JSON. A
+    metric a run lacks (or a run that did not converge) leaves its bar out, marked "—".
+    """
+    runs = list(columns)
+    if not runs:
+        raise ValueError("metrics_comparison_figure needs at least one run")
+    fig = _figure(11.0, 2.2 * len(METRIC_BARS) + 0.8)
+    axes = fig.subplots(len(METRIC_BARS), 1)
+    width = 0.8 / len(runs)
+    for ax, (key, label, scale) in zip(axes, METRIC_BARS, strict=True):
+        for k, (name, results) in enumerate(runs):
+            for j, value in enumerate(_as_list(results.get(key))):
+                x = j + (k - (len(runs) - 1) / 2) * width
+                if _positive(value):
+                    ax.bar(
+                        x, value, width * 0.9, color=f"C{k % 10}", label=name if j == 0 else None
+                    )
+                    ax.annotate(f"{value:.3g}", (x, value), ha="center", va="bottom", fontsize=7)
+                else:
+                    ax.annotate("—", (x, 0), ha="center", va="bottom", fontsize=9)
+        ax.set_yscale(scale)
+        if scale == "log":
+            shown = [v for _, r in runs for v in _as_list(r.get(key)) if _positive(v)]
+            if shown:
+                ax.set_ylim(min(shown) / 10.0, max(shown) * 3.0)
+        ax.set_ylabel(label, fontsize=8)
+        ticks = ["left", "right"] if key == "torque_peak_Nm" else [""]
+        ax.set_xticks(range(len(ticks)), ticks)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle("Metrics: " + " vs ".join(name for name, _ in runs))
+    return fig
+
+
+def compare_metrics(
+    columns: Sequence[tuple[str, Mapping[str, Any]]], out_dir: Path, name: str = "comparison"
+) -> Path:
+    """Write ``<name>_metrics.png``: ``metrics_comparison_figure`` of ``columns``."""
+    return _save(metrics_comparison_figure(columns), Path(out_dir) / f"{_slug(name)}_metrics.png")

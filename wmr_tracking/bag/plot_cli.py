@@ -9,9 +9,10 @@ and the headless runner print it.
 
 With several inputs (bags, or the JSON results that ``scenario --json`` and
 ``launch/tracking.py --json`` write), it prints their metrics side by side, one column
-per input, and overlays the bags' series in one comparison (``plots.compare``: wheel
-torques and position error, ``<name>_torques.png`` and ``<name>_position_error.png``).
-A JSON result holds metrics but no time series: it joins the table, not the figures.
+per input, overlays the bags' series in one comparison (``plots.compare``: wheel
+torques and position error, ``<name>_torques.png`` and ``<name>_position_error.png``),
+and draws every input's metrics side by side (``<name>_metrics.png``). A JSON result
+holds metrics but no time series: it joins the table and the metrics figure.
 
 The scenario (robot a, b for the wheel rates; planner and fuzzy configs for Figs. 5,
 7-8) is the one the bag's ``/wmr/run_info`` names and carries (the launcher publishes
@@ -198,6 +199,21 @@ def plot_many(bags: Sequence[BagRun], out: Path, name: str) -> list[Path]:
         raise PlotError(f"cannot draw the comparison: {exc}") from None
 
 
+def plot_metrics(columns: Sequence[tuple[str, dict[str, Any]]], out: Path, name: str) -> Path:
+    """Every input's metrics in one bar figure, JSON results included."""
+    from wmr_tracking.plots import compare_metrics
+
+    labels = _labels([label for label, _ in columns])
+    try:
+        return compare_metrics(
+            [(label, results) for label, (_, results) in zip(labels, columns, strict=True)],
+            out,
+            name,
+        )
+    except (ValueError, OSError) as exc:
+        raise PlotError(f"cannot draw the metrics comparison: {exc}") from None
+
+
 def parser() -> argparse.ArgumentParser:
     """Return the parser of ``plot``."""
     p = argparse.ArgumentParser(
@@ -252,6 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(comparison_table(columns), flush=True)
             output = [results for _, results in columns]
             written = plot_many(bags, ns.out, ns.name)
+            written.append(plot_metrics(columns, ns.out, ns.name))
         if ns.json:
             ns.json.parent.mkdir(parents=True, exist_ok=True)
             ns.json.write_text(json.dumps(output, indent=2) + "\n", encoding="utf-8")
