@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
-from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
 PACKAGE = "wmr_tracking"
@@ -318,14 +318,6 @@ def _recording(node: Any) -> bool:
         any(i.node_name == "bag_recorder" for i in node.get_subscriptions_info_by_topic(topic))
         for topic in RECORDED_BEFORE_SIM
     )
-
-
-def saturated_steps(series: Any, torque_limit: float) -> int:
-    """Steps whose torque the FCMAC clipped to ``torque_limit``, as the headless runner counts."""
-    import numpy as np
-
-    peak = np.maximum(np.abs(series.tau1), np.abs(series.tau2))
-    return int(np.count_nonzero(peak >= torque_limit))
 
 
 def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -> None:

@@ -61,6 +61,12 @@ def tracking_metrics(series: TrackingSeries) -> dict[str, Any]:
     }
 
 
+def saturated_steps(series: TrackingSeries, torque_limit: float) -> int:
+    """Steps whose torque was clipped to ``torque_limit`` [N m], as the headless runner counts."""
+    peak = np.maximum(np.abs(series.tau1), np.abs(series.tau2))
+    return int(np.count_nonzero(peak >= torque_limit))
+
+
 def format_table(results: dict[str, Any]) -> str:
     """A plain-text table of one run's metrics, for the terminal."""
 

@@ -39,8 +39,7 @@ from typing import Any
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_run
 from wmr_tracking.bag.storage import BagError
 from wmr_tracking.composition import Scenario, load_scenario
-from wmr_tracking.launcher import saturated_steps
-from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 from wmr_tracking.series import TrackingSeries
 
 PROG = "plot"
