@@ -13,7 +13,10 @@ at rest, after the last it holds the last pose at rest.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +24,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.timing import TrajectorySample, plan, sample
-from wmr_tracking.convert import s_to_ns, yaw_roundtrip
+from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, s_to_ns, yaw_roundtrip
 
 MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""
@@ -126,3 +129,40 @@ def published_plan(config: PlannerConfig, start_ns: int = 0) -> PublishedPlan:
     samples = sample(plan(config), config.sample_period)
     t_ns = np.array([start_ns + s_to_ns(float(t)) for t in samples.t], dtype=np.int64)
     return PublishedPlan(t_ns, samples.x.copy(), samples.y.copy(), yaw_roundtrip(samples.theta))
+
+
+def plan_from_poses(poses: Sequence[Any]) -> PublishedPlan:
+    """The timed samples of a nav_msgs/Path's ``poses``; ``ValueError`` if it is no plan.
+
+    Works on any deserialized PoseStamped (rclpy's or rosbags'): it reads only
+    ``header.stamp.sec/nanosec``, ``pose.position.x/y`` and ``pose.orientation``. Checks:
+    at least ``MIN_SAMPLES`` poses, finite values, non-zero quaternions, stamps that
+    strictly increase.
+    """
+    n = len(poses)
+    if n < MIN_SAMPLES:
+        raise ValueError(f"a plan needs at least {MIN_SAMPLES} timed poses, got {n}")
+    t_ns = np.empty(n, dtype=np.int64)
+    xs = np.empty(n)
+    ys = np.empty(n)
+    th = np.empty(n)
+    for i, pose in enumerate(poses):
+        p = pose.pose.position
+        q = pose.pose.orientation
+        if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+            raise ValueError(f"pose {i} has a non-finite value: {(p.x, p.y, q.x, q.y, q.z, q.w)}")
+        if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
+            raise ValueError(f"pose {i} has a zero quaternion")
+        stamp = pose.header.stamp
+        t_ns[i] = int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+        xs[i] = p.x
+        ys[i] = p.y
+        th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+    steps = np.diff(t_ns)
+    if np.any(steps <= 0):
+        bad = int(np.argmax(steps <= 0)) + 1
+        raise ValueError(
+            f"pose stamps must strictly increase; pose {bad} at {t_ns[bad]} ns follows "
+            f"{t_ns[bad - 1]} ns"
+        )
+    return PublishedPlan(t_ns, xs, ys, th)

@@ -31,10 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
-from wmr_planner.reference import MIN_SAMPLES, PublishedPlan
+from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_tracking.bag.storage import BagReader, BagReadError
 from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw
 from wmr_tracking.series import RunTables, TrackingSeries
@@ -178,32 +177,8 @@ def _finite(*values: float) -> bool:
 
 
 def plan_from_path(msg: Any) -> PublishedPlan:
-    """The timed samples of a deserialized nav_msgs/Path; ``ValueError`` if it is no plan.
-
-    The same checks as the nodes make (enough poses, finite, non-zero quaternions,
-    strictly increasing stamps), so the bag's reference is the one the nodes used.
-    """
-    n = len(msg.poses)
-    if n < MIN_SAMPLES:
-        raise ValueError(f"a plan needs at least {MIN_SAMPLES} timed poses, got {n}")
-    t_ns = np.empty(n, dtype=np.int64)
-    xs = np.empty(n)
-    ys = np.empty(n)
-    th = np.empty(n)
-    for i, pose in enumerate(msg.poses):
-        p = pose.pose.position
-        q = pose.pose.orientation
-        if not _finite(p.x, p.y, q.x, q.y, q.z, q.w):
-            raise ValueError(f"pose {i} has a non-finite value")
-        if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
-            raise ValueError(f"pose {i} has a zero quaternion")
-        t_ns[i] = _stamp_ns(pose.header)
-        xs[i] = p.x
-        ys[i] = p.y
-        th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
-    if np.any(np.diff(t_ns) <= 0):
-        raise ValueError("pose stamps must strictly increase")
-    return PublishedPlan(t_ns, xs, ys, th)
+    """The timed samples of a deserialized nav_msgs/Path, with the nodes' own checks."""
+    return plan_from_poses(msg.poses)
 
 
 @dataclass

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -17,7 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from wmr_planner.reference import PublishedPlan
+from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, yaw_to_quaternion
 
 
@@ -69,33 +68,7 @@ def plan_to_path(plan: PublishedPlan, frame_id: str) -> Path:
 
 def path_to_plan(msg: Path) -> PublishedPlan:
     """The timed samples of a nav_msgs/Path; ``ValueError`` if it cannot be a reference."""
-    from wmr_planner.reference import MIN_SAMPLES
-
-    n = len(msg.poses)
-    if n < MIN_SAMPLES:
-        raise ValueError(f"a plan needs at least {MIN_SAMPLES} timed poses, got {n}")
-    t_ns = np.empty(n, dtype=np.int64)
-    xs = np.empty(n)
-    ys = np.empty(n)
-    th = np.empty(n)
-    for i, pose in enumerate(msg.poses):
-        p = pose.pose.position
-        q = pose.pose.orientation
-        _finite(f"pose {i}", p.x, p.y, q.x, q.y, q.z, q.w)
-        if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
-            raise ValueError(f"pose {i} has a zero quaternion")
-        t_ns[i] = time_to_ns(pose.header.stamp)
-        xs[i] = p.x
-        ys[i] = p.y
-        th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
-    steps = np.diff(t_ns)
-    if np.any(steps <= 0):
-        bad = int(np.argmax(steps <= 0)) + 1
-        raise ValueError(
-            f"pose stamps must strictly increase; pose {bad} at {t_ns[bad]} ns follows "
-            f"{t_ns[bad - 1]} ns"
-        )
-    return PublishedPlan(t_ns, xs, ys, th)
+    return plan_from_poses(msg.poses)
 
 
 # ---- robot state --------------------------------------------------------------------
