@@ -260,7 +260,10 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
                 node_command(
                     "sim_node",
                     t_end=t_end,
-                    answer_timeout=0.05,
+                    # short, so the dead controller shows as zero-torque steps; not shorter:
+                    # an answer later than this is ignored (it answers a state already past),
+                    # and on a loaded 2-core machine a 50 ms limit was exceeded after restart
+                    answer_timeout=0.25,
                     wait_for_subscribers=[3.0, 2.0],
                     **common,
                 ),
