@@ -628,3 +628,14 @@ SIM_CASES: list[tuple[str, object, str]] = [
 def test_sim_config_rejects(name: str, value: object, message: str) -> None:
     with pytest.raises(ValueError, match=re.escape(message)):
         sim_config({name: value})
+
+
+@given(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0))
+def test_speed_and_wheel_rates_roll_each_wheel(dphi1: float, dtheta: float) -> None:
+    a, b = MODEL.config.a, MODEL.config.b
+    v = MODEL.speed(dphi1, dtheta)
+    left, right = MODEL.wheel_rates(dphi1, dtheta)
+    # each wheel rolls at the speed of its centre, b to either side of Q_r (eqs. 1-3)
+    assert a * left == pytest.approx(v - b * dtheta, abs=1e-12)
+    assert a * right == pytest.approx(v + b * dtheta, abs=1e-12)
+    assert left == dphi1

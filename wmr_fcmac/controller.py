@@ -191,9 +191,17 @@ class StepInfo(NamedTuple):
     saturated: bool
 
 
+def weight_norms(state: FcmacState) -> tuple[float, float]:
+    """Euclidean norms (‖w_f‖, ‖w_g‖) of the f̂ and the Ĝ weights, for diagnostics."""
+    return (
+        math.sqrt(sum(w * w for row in state.w_f for w in row)),
+        math.sqrt(sum(w * w for row in state.w_g for w in row)),
+    )
+
+
 def weights_norm(state: FcmacState) -> float:
     """Euclidean norm of all FCMAC weights (f̂ and Ĝ), for diagnostics."""
-    return math.sqrt(sum(w * w for row in (*state.w_f, *state.w_g) for w in row))
+    return math.hypot(*weight_norms(state))
 
 
 def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:

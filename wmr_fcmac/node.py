@@ -44,7 +44,7 @@ from wmr_fcmac.controller import (
     Observation,
     PlanPoint,
     StepInfo,
-    weights_norm,
+    weight_norms,
 )
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking import checks
@@ -240,9 +240,7 @@ class FcmacNode(Node):
     def _publish_diagnostics(self, ns: int, info: StepInfo) -> None:
         self.pub_fhat.publish(msgs.vector3(ns, info.fhat1, info.fhat2))
         self.pub_E.publish(msgs.vector3(ns, info.E1, info.E2))
-        w_g = math.sqrt(sum(w * w for row in self.state.w_g for w in row))
-        w_f = math.sqrt(max(weights_norm(self.state) ** 2 - w_g * w_g, 0.0))
-        self.pub_wnorm.publish(msgs.vector3(ns, w_f, w_g))
+        self.pub_wnorm.publish(msgs.vector3(ns, *weight_norms(self.state)))
         self.pub_e_phi.publish(msgs.vector3(ns, info.e_phi, info.de_phi, info.s1))
         self.pub_e_theta.publish(msgs.vector3(ns, info.e_theta, info.de_theta, info.s2))
 

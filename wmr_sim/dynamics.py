@@ -123,6 +123,14 @@ class RobotModel:
             G=M_inv @ B,
         )
 
+    def speed(self, dphi1: float, dtheta: float) -> float:
+        """Speed of Q_r, v = a φ̇1 + b θ̇ [m/s] (eq. 7)."""
+        return self.config.a * dphi1 + self.config.b * dtheta
+
+    def wheel_rates(self, dphi1: float, dtheta: float) -> tuple[float, float]:
+        """(φ̇1, φ̇2) [rad/s] of the left and right wheel: φ̇2 = φ̇1 + 2 μb θ̇ (xvi)."""
+        return dphi1, dphi1 + 2.0 * self.mu_b * dtheta
+
     def f(self, dphi1: float, dtheta: float) -> tuple[float, float]:
         """Drift accelerations (φ̈1, θ̈) [rad/s²] = −M⁻¹ C ẏ, eq. 54 rows 2 and 4."""
         Mi = self.M_inv

@@ -154,8 +154,6 @@ class SimNode(Node):
     def _publish_state(self) -> None:
         s = self.state
         ns = self.t_ns
-        a = self.model.config.a
-        b = self.model.config.b
         self.pub_clock.publish(msgs.clock(ns))
         self.pub_odom.publish(
             msgs.odometry(
@@ -163,7 +161,7 @@ class SimNode(Node):
                 self.options.frame_id,
                 self.options.child_frame_id,
                 (s.x, s.y, s.theta),
-                (a * s.dphi1 + b * s.dtheta, s.dtheta),
+                (self.model.speed(s.dphi1, s.dtheta), s.dtheta),
             )
         )
         self.pub_joints.publish(
@@ -171,7 +169,7 @@ class SimNode(Node):
                 ns,
                 (self.options.left_joint, self.options.right_joint),
                 (s.phi1, s.phi2),
-                (s.dphi1, s.dphi1 + 2.0 * self.model.mu_b * s.dtheta),
+                self.model.wheel_rates(s.dphi1, s.dtheta),
                 self.tau,
             )
         )
