@@ -50,7 +50,7 @@ from wmr_sim.dynamics import RobotModel
 from wmr_tracking import checks
 from wmr_tracking.convert import unwrap_towards
 from wmr_tracking.fields import spec
-from wmr_tracking.ros import msgs
+from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
@@ -121,10 +121,13 @@ class FcmacNode(Node):
         self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", 10)
         self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", 10)
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joints, INPUT_QOS)
+        # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
+        self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS, raw=True)
+        self.create_subscription(JointState, "joint_states", self._on_joints, INPUT_QOS, raw=True)
         if self._options.config.use_stamped:
-            self.create_subscription(TwistStamped, "cmd_vel", self._on_cmd_stamped, INPUT_QOS)
+            self.create_subscription(
+                TwistStamped, "cmd_vel", self._on_cmd_stamped, INPUT_QOS, raw=True
+            )
         else:
             self.create_subscription(Twist, "cmd_vel", self._on_cmd, INPUT_QOS)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -135,32 +138,32 @@ class FcmacNode(Node):
 
     # ---- inputs -------------------------------------------------------------------
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         self._odom_wall = time.monotonic()
         try:
-            ns, _, _, theta, _, dtheta = msgs.odometry_state(msg)
+            ns, _, _, theta, _, dtheta = cdr.odometry_state(data)
         except ValueError as err:
-            self._fault(f"bad odometry: {err}", msgs.time_to_ns(msg.header.stamp))
+            self._bad_input(f"bad odometry: {err}", data)
             return
         self._odom[ns] = (theta, dtheta)
         self._try_step(ns)
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, data: bytes) -> None:
         try:
-            ns, phi1, dphi1 = msgs.joint_position_velocity(msg, self._options.config.left_joint)
+            ns, phi1, dphi1 = cdr.joint_position_velocity(data, self._options.config.left_joint)
         except ValueError as err:
-            self._fault(f"bad joint_states: {err}", msgs.time_to_ns(msg.header.stamp))
+            self._bad_input(f"bad joint_states: {err}", data)
             return
         self._joints[ns] = (phi1, dphi1)
         self._try_step(ns)
 
-    def _on_cmd_stamped(self, msg: TwistStamped) -> None:
-        ns = msgs.time_to_ns(msg.header.stamp)
+    def _on_cmd_stamped(self, data: bytes) -> None:
         try:
-            self._cmd[ns] = msgs.twist_values(msg.twist)
+            ns, v, w = cdr.twist_stamped_values(data)
         except ValueError as err:
-            self._fault(f"bad cmd_vel: {err}", ns)
+            self._bad_input(f"bad cmd_vel: {err}", data)
             return
+        self._cmd[ns] = (v, w)
         self._try_step(ns)
 
     def _on_cmd(self, msg: Twist) -> None:
@@ -208,6 +211,15 @@ class FcmacNode(Node):
             for key in [k for k in buffer if k <= ns]:
                 del buffer[key]
 
+    def _bad_input(self, what: str, data: bytes) -> None:
+        """A message that cannot be used: the step it is stamped with gets zero torque."""
+        try:
+            ns = cdr.stamp_ns(data)
+        except ValueError:
+            self.get_logger().error(f"{what}; no stamp to answer", throttle_duration_sec=1.0)
+            return
+        self._fault(what, ns)
+
     def _fault(self, what: str, ns: int) -> None:
         """Log the fault and answer the step with zero torque (the safe reaction)."""
         self.get_logger().error(f"{what}; publishing zero torque", throttle_duration_sec=1.0)
@@ -221,7 +233,7 @@ class FcmacNode(Node):
         if self.pub_tau.get_subscription_count():  # in lockstep only a recorder reads it
             self.pub_tau.publish(msgs.torques(*tau))
         self.pub_tau_stamped.publish(
-            msgs.stamped_torques(ns, (opts.left_joint, opts.right_joint), *tau)
+            cdr.stamped_torques(ns, (opts.left_joint, opts.right_joint), *tau)
         )
 
     def _watchdog(self) -> None:

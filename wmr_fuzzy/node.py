@@ -26,7 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_tracking import checks
 from wmr_tracking.fields import spec
-from wmr_tracking.ros import msgs
+from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
@@ -68,17 +68,18 @@ class FuzzyNode(Node):
         self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", 10)
         self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", 10)
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
+        # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
+        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, raw=True)
 
     def _on_fuzzy_change(self, cfg: FuzzyConfig) -> None:
         self.compensator = FuzzyCompensator(cfg)
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         if self.plan.reference is None:
             self.get_logger().warn("no plan yet: not publishing cmd_vel", throttle_duration_sec=5.0)
             return
         try:
-            ns, x, y, theta, _, _ = msgs.odometry_state(msg)
+            ns, x, y, theta, _, _ = cdr.odometry_state(data)
         except ValueError as err:
             self.get_logger().error(f"skipping odometry: {err}", throttle_duration_sec=1.0)
             return
@@ -98,7 +99,7 @@ class FuzzyNode(Node):
             (x, y, theta), (x_d, y_d, theta_d), v_d, w_d
         )
         if self._options.config.use_stamped:
-            self.pub_cmd.publish(msgs.twist_stamped(ns, v_c, w_c))
+            self.pub_cmd.publish(cdr.twist_stamped(ns, v_c, w_c))
         else:
             self.pub_cmd.publish(msgs.twist(v_c, w_c))
         if self.steps % self._options.config.diagnostics_every == 0:

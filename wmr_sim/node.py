@@ -35,7 +35,7 @@ from std_msgs.msg import Float64MultiArray
 from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel, SimConfig
 from wmr_tracking import checks
 from wmr_tracking.fields import spec
-from wmr_tracking.ros import msgs
+from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters
 
@@ -123,7 +123,7 @@ class SimNode(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
         if self.options.mode == "lockstep" and self.options.lockstep_input == "stamped":
             self.create_subscription(
-                JointState, "wheel_torques_stamped", self._on_torque_stamped, STATE_QOS
+                JointState, "wheel_torques_stamped", self._on_torque_stamped, STATE_QOS, raw=True
             )
         else:
             self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
@@ -155,8 +155,9 @@ class SimNode(Node):
         s = self.state
         ns = self.t_ns
         self.pub_clock.publish(msgs.clock(ns))
+        # serialized by hand: the per-step messages cost a few µs so (wmr_tracking.ros.cdr)
         self.pub_odom.publish(
-            msgs.odometry(
+            cdr.odometry(
                 ns,
                 self.options.frame_id,
                 self.options.child_frame_id,
@@ -165,7 +166,7 @@ class SimNode(Node):
             )
         )
         self.pub_joints.publish(
-            msgs.joint_state(
+            cdr.joint_state(
                 ns,
                 (self.options.left_joint, self.options.right_joint),
                 (s.phi1, s.phi2),
@@ -203,8 +204,13 @@ class SimNode(Node):
             self.tau = tau
             self.tau_wall = time.monotonic()
 
-    def _on_torque_stamped(self, msg: JointState) -> None:
-        ns = msgs.time_to_ns(msg.header.stamp)
+    def _on_torque_stamped(self, data: bytes) -> None:
+        try:
+            ns = cdr.stamp_ns(data)
+        except ValueError as err:
+            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}")
+            self.ignored_answers += 1
+            return
         if self.finished or ns != self.t_ns:
             self.ignored_answers += 1
             self.get_logger().debug(
@@ -213,7 +219,7 @@ class SimNode(Node):
             return
         names = (self.options.left_joint, self.options.right_joint)
         try:
-            _, tau1, tau2 = msgs.stamped_torque_values(msg, names)
+            _, tau1, tau2 = cdr.stamped_torque_values(data, names)
         except ValueError as err:
             self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
             tau1, tau2 = 0.0, 0.0

@@ -1,0 +1,267 @@
+"""The per-step messages as serialized CDR bytes, built and read with ``struct``.
+
+The lockstep loop publishes and subscribes its per-step topics raw (``publish(bytes)``,
+``raw=True``): odom, joint_states, cmd_vel (TwistStamped) and wheel_torques_stamped.
+The generated message classes cost 15-65 µs per message to build, serialize and
+deserialize (Odometry's two 36-double covariances most); these fixed layouts cost a
+few µs. The bytes are plain CDR (XCDR1, little-endian out; either endianness in), the
+encoding rmw_fastrtps uses, so every other reader sees ordinary messages. The readers
+check what the message parsers in ``msgs`` check, with the same errors.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, yaw_to_quaternion
+
+_CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little-endian
+_STAMP = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+_POSE = struct.Struct("<7d")
+_TWIST = struct.Struct("<6d")
+_COVARIANCE = bytes(36 * 8)  # 36 zero doubles
+
+
+def _stamp(ns: int) -> bytes:
+    sec, nanosec = divmod(ns, NS_PER_S)
+    return _STAMP.pack(sec, nanosec)
+
+
+def _pad(out: bytearray, size: int) -> None:
+    """Zero bytes up to the next multiple of ``size`` (offsets count after the header)."""
+    out += bytes(-(len(out) - 4) % size)
+
+
+def _string(out: bytearray, text: str) -> None:
+    data = text.encode()
+    _pad(out, 4)
+    out += _U32.pack(len(data) + 1)
+    out += data
+    out += b"\0"
+
+
+def _doubles(out: bytearray, values: Sequence[float]) -> None:
+    _pad(out, 4)
+    out += _U32.pack(len(values))
+    if values:
+        _pad(out, 8)
+        out += struct.pack(f"<{len(values)}d", *values)
+
+
+@lru_cache(maxsize=64)
+def _odometry_prefix(frame_id: str, child_frame_id: str) -> bytes:
+    """Odometry's bytes after the stamp, up to the pose (both frames, padding)."""
+    out = bytearray(_CDR_LE + bytes(8))
+    _string(out, frame_id)
+    _string(out, child_frame_id)
+    _pad(out, 8)
+    return bytes(out[12:])
+
+
+@lru_cache(maxsize=64)
+def _joint_state_prefix(names: tuple[str, ...]) -> bytes:
+    """JointState's bytes after the stamp, up to the positions (empty frame, names)."""
+    out = bytearray(_CDR_LE + bytes(8))
+    _string(out, "")
+    _pad(out, 4)
+    out += _U32.pack(len(names))
+    for name in names:
+        _string(out, name)
+    return bytes(out)
+
+
+def odometry(
+    ns: int,
+    frame_id: str,
+    child_frame_id: str,
+    pose: tuple[float, float, float],
+    twist: tuple[float, float],
+) -> bytes:
+    """nav_msgs/Odometry as ``msgs.odometry`` builds it, serialized."""
+    _, _, qz, qw = yaw_to_quaternion(pose[2])
+    return b"".join(
+        (
+            _CDR_LE,
+            _stamp(ns),
+            _odometry_prefix(frame_id, child_frame_id),
+            _POSE.pack(pose[0], pose[1], 0.0, 0.0, 0.0, qz, qw),
+            _COVARIANCE,
+            _TWIST.pack(twist[0], 0.0, 0.0, 0.0, 0.0, twist[1]),
+            _COVARIANCE,
+        )
+    )
+
+
+def joint_state(
+    ns: int,
+    names: Sequence[str],
+    position: Sequence[float],
+    velocity: Sequence[float],
+    effort: Sequence[float],
+) -> bytes:
+    """sensor_msgs/JointState as ``msgs.joint_state`` builds it, serialized."""
+    out = bytearray(_joint_state_prefix(tuple(names)))
+    out[4:12] = _stamp(ns)
+    for values in (position, velocity, effort):
+        _doubles(out, [float(v) for v in values])
+    return bytes(out)
+
+
+def stamped_torques(ns: int, names: Sequence[str], tau1: float, tau2: float) -> bytes:
+    """``msgs.stamped_torques`` serialized: a JointState of efforts [N m] only."""
+    return joint_state(ns, names, (), (), (tau1, tau2))
+
+
+def twist_stamped(ns: int, v: float, w: float, frame_id: str = "base_link") -> bytes:
+    """``msgs.twist_stamped`` serialized: linear.x = v [m/s], angular.z = ω [rad/s]."""
+    out = bytearray(_CDR_LE)
+    out += _stamp(ns)
+    _string(out, frame_id)
+    _pad(out, 8)
+    out += _TWIST.pack(float(v), 0.0, 0.0, 0.0, 0.0, float(w))
+    return bytes(out)
+
+
+_LE_STRUCTS = {fmt: struct.Struct("<" + fmt) for fmt in ("iI", "I", "7d", "6d", "d")}
+_BE_STRUCTS = {fmt: struct.Struct(">" + fmt) for fmt in ("iI", "I", "7d", "6d", "d")}
+
+
+class _Reader:
+    """Sequential reads of one CDR message; ``ValueError`` when it ends early."""
+
+    __slots__ = ("data", "pos", "structs", "what")
+
+    def __init__(self, data: bytes, what: str) -> None:
+        self.data = data
+        self.what = what
+        self.structs = _LE_STRUCTS if len(data) > 1 and data[1] & 1 else _BE_STRUCTS
+        self.pos = 4
+
+    def unpack(self, fmt: str, align: int) -> tuple[Any, ...]:
+        """Values of a ``struct`` format (a key of ``_LE_STRUCTS``) at the next ``align``."""
+        unpacker = self.structs[fmt]
+        pos = self.pos + (-(self.pos - 4) % align)
+        try:
+            values = unpacker.unpack_from(self.data, pos)
+        except struct.error:
+            raise ValueError(f"{self.what}: the message ends early") from None
+        self.pos = pos + unpacker.size
+        return values
+
+    def stamp_ns(self) -> int:
+        sec, nanosec = self.unpack("iI", 4)
+        return int(sec) * NS_PER_S + int(nanosec)
+
+    def count(self) -> int:
+        (n,) = self.unpack("I", 4)
+        if n > len(self.data):
+            raise ValueError(f"{self.what}: a sequence of {n} cannot fit the message")
+        return int(n)
+
+    def string(self) -> str:
+        n = self.count()
+        end = self.pos + n
+        if end > len(self.data):
+            raise ValueError(f"{self.what}: the message ends early")
+        raw = self.data[self.pos : end - 1] if n else b""
+        self.pos = end
+        try:
+            return raw.decode()
+        except UnicodeDecodeError:
+            raise ValueError(f"{self.what}: a string is not UTF-8") from None
+
+    def skip_string(self) -> None:
+        n = self.count()
+        self.pos += n
+
+    def sequence(self) -> tuple[float, ...]:
+        """A float64[] sequence."""
+        n = self.count()
+        if not n:
+            return ()
+        pos = self.pos + (-(self.pos - 4) % 8)
+        try:
+            values: tuple[float, ...] = struct.unpack_from(
+                f"{self.structs['d'].format[0]}{n}d", self.data, pos
+            )
+        except struct.error:
+            raise ValueError(f"{self.what}: the message ends early") from None
+        self.pos = pos + 8 * n
+        return values
+
+
+def stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] of a serialized message that starts with std_msgs/Header."""
+    return _Reader(data, "message").stamp_ns()
+
+
+def _finite(what: str, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what} has a non-finite value: {values}")
+
+
+def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float]:
+    """``msgs.odometry_state`` of a serialized Odometry: (t [ns], x, y, θ, v, ω)."""
+    r = _Reader(data, "odometry")
+    ns = r.stamp_ns()
+    r.skip_string()  # frame_id
+    r.skip_string()  # child_frame_id
+    px, py, _, qx, qy, qz, qw = r.unpack("7d", 8)
+    r.pos += 36 * 8  # the pose covariance
+    v, _, _, _, _, w = r.unpack("6d", 8)
+    _finite("odometry", px, py, qx, qy, qz, qw, v, w)
+    return ns, px, py, quaternion_to_yaw(qx, qy, qz, qw), v, w
+
+
+def joint_state_fields(
+    data: bytes,
+) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(t [ns], names, positions, velocities, efforts) of a serialized JointState."""
+    r = _Reader(data, "joint_states")
+    ns = r.stamp_ns()
+    r.skip_string()  # frame_id
+    names = [r.string() for _ in range(r.count())]
+    return ns, names, r.sequence(), r.sequence(), r.sequence()
+
+
+def joint_position_velocity(data: bytes, name: str) -> tuple[int, float, float]:
+    """``msgs.joint_position_velocity`` of a serialized JointState."""
+    ns, names, position, velocity, _ = joint_state_fields(data)
+    try:
+        i = names.index(name)
+    except ValueError:
+        raise ValueError(f"joint_states has no joint {name!r} (has {names})") from None
+    if len(position) <= i or len(velocity) <= i:
+        raise ValueError(f"joint_states lacks position or velocity for {name!r}")
+    pos, vel = position[i], velocity[i]
+    _finite(f"joint {name}", pos, vel)
+    return ns, pos, vel
+
+
+def stamped_torque_values(data: bytes, names: Sequence[str]) -> tuple[int, float, float]:
+    """``msgs.stamped_torque_values`` of a serialized JointState: (t [ns], τ1, τ2)."""
+    ns, have, _, _, effort = joint_state_fields(data)
+    try:
+        i, j = (have.index(n) for n in names)
+    except ValueError:
+        raise ValueError(f"wheel_torques_stamped must name {list(names)}, got {have}") from None
+    if len(effort) <= max(i, j):
+        raise ValueError(f"wheel_torques_stamped has {len(effort)} efforts for {have}")
+    tau1, tau2 = effort[i], effort[j]
+    _finite("wheel_torques_stamped", tau1, tau2)
+    return ns, tau1, tau2
+
+
+def twist_stamped_values(data: bytes) -> tuple[int, float, float]:
+    """(t [ns], v, ω) of a serialized TwistStamped; ``ValueError`` if non-finite."""
+    r = _Reader(data, "cmd_vel")
+    ns = r.stamp_ns()
+    r.skip_string()  # frame_id
+    v, _, _, _, _, w = r.unpack("6d", 8)
+    _finite("cmd_vel", v, w)
+    return ns, v, w
