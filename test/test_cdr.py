@@ -104,7 +104,8 @@ def test_bad_messages_raise_what_the_message_parsers_raise() -> None:
     one = cdr.joint_state(1, names, (), (), (1.0,))
     assert "has 1 efforts" in _errors(cdr.stamped_torque_values, one, names)
     nan = cdr.stamped_torques(1, names, math.nan, 0.0)
-    assert "wheel_torques_stamped has a non-finite" in _errors(cdr.stamped_torque_values, nan, names)
+    message = _errors(cdr.stamped_torque_values, nan, names)
+    assert "wheel_torques_stamped has a non-finite" in message
     cmd = cdr.twist_stamped(1, 0.0, -math.inf)
     assert "cmd_vel has a non-finite" in _errors(cdr.twist_stamped_values, cmd)
 
