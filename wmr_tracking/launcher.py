@@ -253,8 +253,17 @@ def run_graph(
         wall0 = time.monotonic()
         # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
         next_check = 0.0
+        switch_to_events = not single_process and executor_kind == "events"
         while observer.last_ns < end_ns:
             executor.spin_once(timeout_sec=0.05)
+            if switch_to_events and observer.last_ns >= 0:
+                # stepping, so discovery is over: observe on the EventsExecutor, which takes
+                # the three messages of a step for a third of the CPU
+                switch_to_events = False
+                executor.remove_node(observer)
+                executor.shutdown(timeout_sec=1.0)
+                executor = make_executor("events", context)
+                executor.add_node(observer)
             now = time.monotonic()
             if now < next_check:
                 continue

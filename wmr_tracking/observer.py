@@ -17,11 +17,10 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
-from wmr_tracking.ros import msgs
+from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 from wmr_tracking.series import RunTables, TrackingSeries
 
@@ -68,34 +67,38 @@ class Observer(Node):
             self.last_step_wall = now
 
     def decode(self) -> None:
-        """Deserialize the raw messages taken so far into the stamp-keyed tables."""
+        """Parse the raw messages taken so far into the stamp-keyed tables."""
         for data in self._raw["odom"]:
-            self._on_odom(deserialize_message(data, Odometry))
+            self._on_odom(data)
         for data in self._raw["joints"]:
-            self._on_joints(deserialize_message(data, JointState))
+            self._on_joints(data)
         for data in self._raw["cmd"]:
-            self._on_cmd(deserialize_message(data, TwistStamped))
+            self._on_cmd(data)
         for raw in self._raw.values():
             raw.clear()
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         try:
-            ns, x, y, theta, _, dtheta = msgs.odometry_state(msg)
+            ns, x, y, theta, _, dtheta = cdr.odometry_state(data)
         except ValueError:
             return
         self.tables.odom[ns] = (x, y, theta, dtheta)
 
-    def _on_joints(self, msg: JointState) -> None:
-        if len(msg.position) < 1 or len(msg.velocity) < 1 or len(msg.effort) < 2:
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            ns, _, position, velocity, effort = cdr.joint_state_fields(data)
+        except ValueError:
             return
-        ns = msgs.time_to_ns(msg.header.stamp)
-        self.tables.joints[ns] = (msg.position[0], msg.velocity[0], msg.effort[0], msg.effort[1])
+        if len(position) < 1 or len(velocity) < 1 or len(effort) < 2:
+            return
+        self.tables.joints[ns] = (position[0], velocity[0], effort[0], effort[1])
 
-    def _on_cmd(self, msg: TwistStamped) -> None:
-        self.tables.cmd[msgs.time_to_ns(msg.header.stamp)] = (
-            msg.twist.linear.x,
-            msg.twist.angular.z,
-        )
+    def _on_cmd(self, data: bytes) -> None:
+        try:
+            ns, v, w = cdr.twist_stamped_values(data)
+        except ValueError:
+            return
+        self.tables.cmd[ns] = (v, w)
 
     def _on_fhat(self, msg: Vector3Stamped) -> None:
         self.tables.fhat[msgs.time_to_ns(msg.header.stamp)] = (msg.vector.x, msg.vector.y)
