@@ -22,6 +22,7 @@ sim_node:
   answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque
   wait_for_subscribers: [0, 0]  # lockstep: hold the first state until (odom, joint_states) have this many readers
   startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
+  clock_period: 0.01        # [s] sim time between /clock messages (0: every step); 100 Hz like a rosbag2 --clock
   frame_id: odom
   child_frame_id: base_link
   left_joint: left_wheel_joint

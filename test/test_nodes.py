@@ -27,6 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -653,6 +654,31 @@ def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -
     assert efforts[1 * MS] == (5.0, -5.0)
     assert efforts[2 * MS] == (0.0, 0.0)
     assert efforts[3 * MS] == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(("period", "expected"), [(0.003, [0, 3, 6]), (0.0, list(range(8)))])
+def test_sim_clock_comes_every_clock_period(
+    harness: Harness, period: float, expected: list[int]
+) -> None:
+    sim: SimNode = harness.add(
+        SimNode(
+            harness.context, parameter_overrides=params(answer_timeout=60.0, clock_period=period)
+        )
+    )
+    clocks = harness.collect(
+        Clock, "/clock", QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
+    states = harness.collect(JointState, "joint_states")
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
+    harness.matched(pub)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    for k in range(7):  # the sim runs at 1 kHz: states at 0 ... 7 ms
+        pub.publish(msgs.stamped_torques(k * MS, JOINTS, 0.0, 0.0))
+        harness.spin_until(lambda k=k: sim.k == k + 1, f"step {k + 1}")  # type: ignore[misc]
+    harness.spin_until(lambda: len(states) >= 8, "the states")
+    harness.spin_for(0.2)
+    got = sorted({msgs.time_to_ns(c.clock) // MS for c in clocks})
+    assert got == expected
 
 
 def test_sim_realtime_steps_holds_and_times_out(harness: Harness, tmp_path: Path) -> None:

@@ -4,7 +4,9 @@ Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m) and,
 lockstep, ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
 state they answer; an answer to any other state is ignored). Publishes
 ``odom`` (nav_msgs/Odometry of Q_r, odom -> base_link), ``joint_states`` (both wheels:
-position, velocity, and the effort applied over the last step) and ``/clock``.
+position, velocity, and the effort applied over the last step) and ``/clock`` (with the
+first state, then every ``clock_period`` of sim time: the nodes stamp by the messages,
+and each /clock costs every use_sim_time node a callback).
 
 lockstep: publish the state at t_k, wait for the torque that answers it, integrate to
 t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers``
@@ -76,6 +78,12 @@ class SimNodeOptions:
     startup_retry: float = spec(
         "wall time between re-publications of the first state", "s", low=1e-3, high=60.0
     )
+    clock_period: float = spec(
+        "sim time between /clock messages (0, or less than a step: every step)",
+        "s",
+        low=0.0,
+        high=3600.0,
+    )
     frame_id: str = spec("odometry frame", read_only=True)
     child_frame_id: str = spec("body frame", read_only=True)
     left_joint: str = spec("name of the left wheel joint", read_only=True)
@@ -88,6 +96,7 @@ class SimNodeOptions:
         checks.positive("torque_timeout", self.torque_timeout)
         checks.positive("answer_timeout", self.answer_timeout)
         checks.positive("startup_retry", self.startup_retry)
+        checks.nonnegative("clock_period", self.clock_period)
         wait = checks.vector("wait_for_subscribers", self.wait_for_subscribers, 2)
         if any(n < 0 or n != int(n) for n in wait):
             raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")
@@ -117,6 +126,7 @@ class SimNode(Node):
         self.finished = False
         self._published_wall = 0.0
         self._answered_once = False
+        self._clock_ns = -1  # sim time of the last /clock
 
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", 10)
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
@@ -154,7 +164,9 @@ class SimNode(Node):
     def _publish_state(self) -> None:
         s = self.state
         ns = self.t_ns
-        self.pub_clock.publish(msgs.clock(ns))
+        if ns == 0 or ns >= self._clock_ns + round(self.options.clock_period * 1e9):
+            self._clock_ns = ns
+            self.pub_clock.publish(msgs.clock(ns))
         # serialized by hand: the per-step messages cost a few µs so (wmr_tracking.ros.cdr)
         self.pub_odom.publish(
             cdr.odometry(
