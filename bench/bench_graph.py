@@ -72,7 +72,7 @@ def graph_processes() -> dict[str, int]:
 class CpuSampler:
     """Samples the CPU time of the graph's processes every ``period`` s, in a thread."""
 
-    def __init__(self, period: float = 0.05) -> None:
+    def __init__(self, period: float = 0.1) -> None:
         self.period = period
         self.samples: list[tuple[float, dict[str, float]]] = []
         self._stop = threading.Event()
@@ -87,9 +87,13 @@ class CpuSampler:
         self._thread.join()
 
     def _run(self) -> None:
+        processes: dict[str, int] = {}
+        listed = 0.0
         while not self._stop.is_set():
+            if time.monotonic() > listed + 1.0:  # listing /proc costs ms: once a second
+                processes, listed = graph_processes(), time.monotonic()
             row = {}
-            for name, pid in graph_processes().items():
+            for name, pid in processes.items():
                 with contextlib.suppress(OSError):  # it may just have exited
                     row[name] = cpu_seconds(pid)
             self.samples.append((time.monotonic(), row))
