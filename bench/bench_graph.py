@@ -107,14 +107,14 @@ class CpuSampler:
         """
         times = [t for t, _ in self.samples]
         busy = [
-            (b[1].get(stepper, 0.0) - a[1].get(stepper, 0.0)) / (b[0] - a[0]) > 0.1
+            (b[1].get(stepper, 0.0) - a[1].get(stepper, 0.0)) / (b[0] - a[0]) > 0.03
             for a, b in zip(self.samples, self.samples[1:], strict=False)
         ]
         best, first, last_busy = (0.0, 0, 0), 0, None
         for i, on in enumerate(busy):
             if not on:
                 continue
-            if last_busy is None or times[i] - times[last_busy + 1] > 0.3:  # a new stretch
+            if last_busy is None or times[i] - times[last_busy + 1] > 0.15:  # a new stretch
                 first = i
             last_busy = i
             if times[i + 1] - times[first] > best[0]:

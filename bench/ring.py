@@ -4,7 +4,9 @@
 
 Node 0 publishes an Odometry stamped k, node 1 answers it with a JointState, node 2
 with a TwistStamped, node 3 with a JointState, and node 0 steps to k+1 on that answer:
-the graph's message types and lockstep, with nothing computed and no other topic. Each
+the graph's message types and lockstep, serialized as the graph's nodes do it
+(``wmr_tracking.ros.cdr``, raw subscriptions), with nothing computed and no other
+topic: what rclpy and the DDS cost per step. Each
 node is one process (``--node I``), or all four share one executor (``--all``); node 0
 prints ``steps_per_s <value>``, measured from the 100th step to the last.
 """
@@ -25,7 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 from sensor_msgs.msg import JointState
 
-from wmr_tracking.ros import msgs
+from wmr_tracking.ros import cdr
 from wmr_tracking.ros.node_main import localhost_default, make_executor
 
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)  # type: ignore[no-untyped-call]
@@ -34,13 +36,13 @@ TYPES = (Odometry, JointState, TwistStamped, JointState)
 WARMUP = 100
 
 
-def build(kind: Any, ns: int) -> Any:
-    """The ring's message of type ``kind`` stamped ``ns``, as the graph builds it."""
+def build(kind: Any, ns: int) -> bytes:
+    """The ring's message of type ``kind`` stamped ``ns``, serialized as the graph does it."""
     if kind is Odometry:
-        return msgs.odometry(ns, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
+        return cdr.odometry(ns, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
     if kind is TwistStamped:
-        return msgs.twist_stamped(ns, 0.0, 0.0)
-    return msgs.joint_state(ns, ("left", "right"), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+        return cdr.twist_stamped(ns, 0.0, 0.0)
+    return cdr.joint_state(ns, ("left", "right"), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
 
 
 class RingNode(Node):
@@ -52,10 +54,10 @@ class RingNode(Node):
         self.started = self.finished = 0.0
         self.pub = self.create_publisher(TYPES[i], TOPICS[i], QOS)
         j = (i - 1) % 4
-        self.create_subscription(TYPES[j], TOPICS[j], self._on_message, QOS)
+        self.create_subscription(TYPES[j], TOPICS[j], self._on_message, QOS, raw=True)
 
-    def _on_message(self, msg: Any) -> None:
-        ns = msgs.time_to_ns(msg.header.stamp)
+    def _on_message(self, data: bytes) -> None:
+        ns = cdr.stamp_ns(data)
         if self.i != 0:
             self.pub.publish(build(TYPES[self.i], ns))
             return
