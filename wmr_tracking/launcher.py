@@ -209,7 +209,8 @@ def run_graph(
     children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
     composed: list[Any] = []
     # With four processes the launcher only observes; its own EventsExecutor was seen to
-    # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe.
+    # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe
+    # (with events, the observer moves to an EventsExecutor once the run steps: see below).
     executor = make_executor(executor_kind if single_process else "single", context)
     try:
         observer = Observer(context)
