@@ -23,8 +23,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
+from rosbags.interfaces import QosDurability, QosReliability
 
-from wmr_tracking.bag.qos import Durability, Reliability, adapt_request_to_offers
+from wmr_tracking.bag.qos import adapt_request_to_offers
 from wmr_tracking.bag.ros_common import (
     UnknownTypeError,
     absolute_topic,
@@ -118,14 +119,14 @@ class BagRecorder(Node):
             return
         offers = [from_rclpy_qos(info.qos_profile) for info in infos]
         request = adapt_request_to_offers(offers, self._depth)
-        if request.reliability != Reliability.RELIABLE and any(
-            o.reliability == Reliability.RELIABLE for o in offers
+        if request.reliability != QosReliability.RELIABLE and any(
+            o.reliability == QosReliability.RELIABLE for o in offers
         ):
             self._log.warning(
                 f"{topic}: some publishers are best effort, so it is recorded best effort"
             )
-        if request.durability != Durability.TRANSIENT_LOCAL and any(
-            o.durability == Durability.TRANSIENT_LOCAL for o in offers
+        if request.durability != QosDurability.TRANSIENT_LOCAL and any(
+            o.durability == QosDurability.TRANSIENT_LOCAL for o in offers
         ):
             self._log.warning(
                 f"{topic}: not all publishers are transient local, so it is recorded "
@@ -149,8 +150,8 @@ class BagRecorder(Node):
             cls, topic, partial(self._on_message, topic), to_rclpy_qos(request), raw=True
         )
         self._log.info(
-            f"recording {topic} [{type_name}] {request.reliability.yaml_name}, "
-            f"{request.durability.yaml_name}"
+            f"recording {topic} [{type_name}] {request.reliability.name.lower()}, "
+            f"{request.durability.name.lower()}"
         )
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:

@@ -1,7 +1,7 @@
 """What the recorder and the player share on the rclpy side.
 
 Message classes from type names (``pkg/msg/Name`` → ``pkg.msg.Name``, imported only when
-asked for), and conversions between rclpy's ``QoSProfile`` and :class:`QosProfile`.
+asked for), and conversions between rclpy's ``QoSProfile`` and rosbags' ``Qos``.
 """
 
 from __future__ import annotations
@@ -18,15 +18,17 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-
-from wmr_tracking.bag.qos import (
-    INFINITE_NS,
-    Durability,
-    History,
-    Liveliness,
-    QosProfile,
-    Reliability,
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
 )
+
+INFINITE_NS = 2**63 - 1
+"""``RMW_DURATION_INFINITE`` [ns]."""
 
 _TYPE_NAME = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/msg/([A-Z][A-Za-z0-9_]*)$")
 
@@ -57,64 +59,73 @@ def message_class(type_name: str) -> Any:
     return cls
 
 
-def from_rclpy_qos(qos: QoSProfile) -> QosProfile:
-    """Convert an rclpy ``QoSProfile`` (e.g. a discovered publisher's) to a QosProfile."""
-    return QosProfile(
-        history=History(int(qos.history)),
+def _qos_time(ns: int) -> QosTime:
+    """``ns`` [ns] as a QoS duration, clamped to infinite."""
+    sec, nsec = divmod(min(ns, INFINITE_NS), 1_000_000_000)
+    return QosTime(sec, nsec)
+
+
+def _ns(time: QosTime) -> int:
+    return min(time.sec * 1_000_000_000 + time.nsec, INFINITE_NS)
+
+
+def from_rclpy_qos(qos: QoSProfile) -> Qos:
+    """Convert an rclpy ``QoSProfile`` (e.g. a discovered publisher's) to a rosbags Qos."""
+    return Qos(
+        history=QosHistory(int(qos.history)),
         depth=int(qos.depth),
-        reliability=Reliability(int(qos.reliability)),
-        durability=Durability(int(qos.durability)),
-        deadline_ns=min(int(qos.deadline.nanoseconds), INFINITE_NS),
-        lifespan_ns=min(int(qos.lifespan.nanoseconds), INFINITE_NS),
-        liveliness=Liveliness(int(qos.liveliness)),
-        liveliness_lease_duration_ns=min(
-            int(qos.liveliness_lease_duration.nanoseconds), INFINITE_NS
-        ),
+        reliability=QosReliability(int(qos.reliability)),
+        durability=QosDurability(int(qos.durability)),
+        deadline=_qos_time(int(qos.deadline.nanoseconds)),
+        lifespan=_qos_time(int(qos.lifespan.nanoseconds)),
+        liveliness=QosLiveliness(int(qos.liveliness)),
+        liveliness_lease_duration=_qos_time(int(qos.liveliness_lease_duration.nanoseconds)),
         avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions),
     )
 
 
-def _finite(ns: int) -> Duration:
-    """Convert ``ns`` to an rclpy duration; infinite and 0 become rmw's default."""
+def _finite(time: QosTime) -> Duration:
+    """Convert ``time`` to an rclpy duration; infinite and 0 become rmw's default."""
+    ns = _ns(time)
     return Duration(nanoseconds=ns if 0 < ns < INFINITE_NS else 0)
 
 
-def to_rclpy_qos(profile: QosProfile) -> QoSProfile:
-    """Convert a QosProfile to an rclpy ``QoSProfile`` usable for a new endpoint.
+def to_rclpy_qos(profile: Qos) -> QoSProfile:
+    """Convert a rosbags Qos to an rclpy ``QoSProfile`` usable for a new endpoint.
 
     Policies an endpoint cannot request (UNKNOWN) become the system default; an
     unknown history becomes KEEP_LAST with at least one message.
     """
-    history = HistoryPolicy(int(profile.history))
+    history = HistoryPolicy(profile.history.value)
     depth = profile.depth
-    if profile.history in (History.UNKNOWN, History.SYSTEM_DEFAULT):
+    if profile.history in (QosHistory.UNKNOWN, QosHistory.SYSTEM_DEFAULT):
         history = HistoryPolicy.KEEP_LAST
     if history == HistoryPolicy.KEEP_LAST:
         depth = max(depth, 1)
     reliability = (
         ReliabilityPolicy.SYSTEM_DEFAULT
-        if profile.reliability == Reliability.UNKNOWN
-        else ReliabilityPolicy(int(profile.reliability))
+        if profile.reliability == QosReliability.UNKNOWN
+        else ReliabilityPolicy(profile.reliability.value)
     )
     durability = (
         DurabilityPolicy.SYSTEM_DEFAULT
-        if profile.durability == Durability.UNKNOWN
-        else DurabilityPolicy(int(profile.durability))
+        if profile.durability == QosDurability.UNKNOWN
+        else DurabilityPolicy(profile.durability.value)
     )
     liveliness = (
         LivelinessPolicy.SYSTEM_DEFAULT
-        if profile.liveliness in (Liveliness.UNKNOWN, Liveliness.MANUAL_BY_NODE)
-        else LivelinessPolicy(int(profile.liveliness))
+        if profile.liveliness in (QosLiveliness.UNKNOWN, QosLiveliness.MANUAL_BY_NODE)
+        else LivelinessPolicy(profile.liveliness.value)
     )
     return QoSProfile(  # type: ignore[no-untyped-call, unused-ignore]
         history=history,
         depth=depth,
         reliability=reliability,
         durability=durability,
-        deadline=_finite(profile.deadline_ns),
-        lifespan=_finite(profile.lifespan_ns),
+        deadline=_finite(profile.deadline),
+        lifespan=_finite(profile.lifespan),
         liveliness=liveliness,
-        liveliness_lease_duration=_finite(profile.liveliness_lease_duration_ns),
+        liveliness_lease_duration=_finite(profile.liveliness_lease_duration),
         avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
     )
 

@@ -1,17 +1,19 @@
-"""rosbag2 bags on disk through rosbags: write raw CDR messages, read them back.
+"""rosbag2 bags on disk: write raw CDR messages, read them back.
 
 No rclpy here. :class:`BagWriter` makes a rosbag2 version-9 bag (Jazzy's format) in
 MCAP (default) or sqlite3 storage: one connection per topic with its type, ``cdr``
-serialization, the offered QoS profiles and the type description hash (RIHS01), and
-messages as raw CDR bytes stamped with their receive time [ns since the epoch].
-:class:`BagReader` reads such a bag (or any rosbag2 bag rosbags reads) back: topics,
-types, QoS and messages in time order. Every failure is a :class:`BagError` whose text
-says what is wrong, in one line.
+serialization, the offered QoS profiles (rosbags' ``Qos``) and the type description hash
+(RIHS01), and messages as raw CDR bytes stamped with their receive time [ns since the
+epoch]. :class:`BagReader` reads such a bag (or any rosbag2 bag rosbags reads) back:
+topics, types, QoS and messages in time order. Every failure is a :class:`BagError`
+whose text says what is wrong, in one line.
 
-On top of rosbags' writer this module writes what Jazzy's rosbag2 writes and rosbags
-does not: ``metadata.yaml`` (and the copy inside the storage file) in rosbag2's key
-order with ``ros_distro: jazzy``, the QoS text in yaml-cpp's layout, and, in MCAP, the
-channel metadata key ``topic_type_hash``.
+Who writes what: sqlite3 files are rosbags' ``Writer``; MCAP files are the ``mcap``
+package's ``Writer``, because Jazzy's channels carry the metadata key
+``topic_type_hash``, which rosbags' MCAP writer cannot add through its public API.
+``metadata.yaml`` and its copy inside the storage file are one mapping in rosbag2's key
+order with ``ros_distro: jazzy``, dumped by PyYAML; the QoS lists in it are rosbags'
+version-9 serialization (``dump_qos_v9``, what its own ``Writer`` writes).
 """
 
 from __future__ import annotations
@@ -20,43 +22,24 @@ import contextlib
 import errno
 import os
 import sqlite3
-from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
-from io import BytesIO
+from importlib.metadata import version
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal, cast
+from typing import Any, Literal, Protocol
 
 import yaml
-from rosbags.interfaces import (
-    Connection,
-    ConnectionExtRosbag2,
-    Nodetype,
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, Nodetype, Qos
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
-from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from wmr_tracking.bag.qos import (
-    Durability,
-    History,
-    Liveliness,
-    QosError,
-    QosProfile,
-    Reliability,
-    block_yaml,
-    from_dicts,
-    to_dicts,
-    to_yaml,
-)
+# Not re-exported by rosbags.rosbag2 (0.11.9), but the function its Writer uses for
+# version 9; test_bag_storage.py checks its output against rosbags' own Writer.
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 ROSBAG2_VERSION: Literal[9] = 9
 """The metadata version Jazzy's rosbag2 writes."""
@@ -68,6 +51,9 @@ STORAGE_IDS = ("mcap", "sqlite3")
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_NO_MESSAGE_START = 2**63 - 1
+"""The starting time rosbag2 (and rosbags) write for a bag without messages [ns]."""
 
 
 class BagError(Exception):
@@ -109,7 +95,7 @@ class TopicInfo:
     name: str
     type: str
     serialization_format: str
-    offered_qos: tuple[QosProfile, ...]
+    offered_qos: tuple[Qos, ...]
     type_hash: str
     message_count: int
 
@@ -123,160 +109,187 @@ class BagMessage:
     data: bytes
 
 
-# --- QoS between this package and rosbags --------------------------------------------
+# --- metadata in rosbag2's layout -----------------------------------------------------
 
 
-def _qos_time(ns: int) -> QosTime:
-    sec, nsec = divmod(ns, 1_000_000_000)
-    return QosTime(sec, nsec)
+def qos_yaml(profiles: Sequence[Qos]) -> str:
+    """``offered_qos_profiles`` as the YAML text of an MCAP channel (version 9: names)."""
+    return yaml.safe_dump(dump_qos_v9(list(profiles)), sort_keys=False).strip()
 
 
-def to_rosbags_qos(profile: QosProfile) -> Qos:
-    """Convert ``profile`` to a rosbags ``Qos``."""
-    return Qos(
-        QosHistory(int(profile.history)),
-        profile.depth,
-        QosReliability(int(profile.reliability)),
-        QosDurability(int(profile.durability)),
-        _qos_time(profile.deadline_ns),
-        _qos_time(profile.lifespan_ns),
-        QosLiveliness(int(profile.liveliness)),
-        _qos_time(profile.liveliness_lease_duration_ns),
-        profile.avoid_ros_namespace_conventions,
-    )
+def dump_yaml(tree: object) -> str:
+    """Block YAML of ``tree``, keys in their order, one line per scalar."""
+    return yaml.safe_dump(tree, sort_keys=False, default_flow_style=False, width=2**16)
 
 
-def _ns(time: QosTime) -> int:
-    return min(time.sec * 1_000_000_000 + time.nsec, 2**63 - 1)
+@dataclass
+class _Topic:
+    """A topic being written: what its metadata says, and its storage's key for it."""
+
+    name: str
+    type: str
+    serialization_format: str
+    offered_qos: tuple[Qos, ...]
+    type_hash: str
+    key: int
+    message_count: int = 0
 
 
-def from_rosbags_qos(qos: Qos) -> QosProfile:
-    """Convert a rosbags ``Qos`` to a :class:`QosProfile`."""
-    return QosProfile(
-        history=History(qos.history.value),
-        depth=qos.depth,
-        reliability=Reliability(qos.reliability.value),
-        durability=Durability(qos.durability.value),
-        deadline_ns=_ns(qos.deadline),
-        lifespan_ns=_ns(qos.lifespan),
-        liveliness=Liveliness(qos.liveliness.value),
-        liveliness_lease_duration_ns=_ns(qos.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
-    )
+def bag_information(
+    storage_id: str, file_name: str, topics: Sequence[_Topic], start_ns: int, end_ns: int
+) -> dict[str, Any]:
+    """``rosbag2_bagfile_information`` with the keys in the order Jazzy writes them.
 
-
-def _connection_qos_text(connection: Connection) -> str:
-    ext = cast(ConnectionExtRosbag2, connection.ext)
-    return to_yaml(from_rosbags_qos(q) for q in ext.offered_qos_profiles)
-
-
-# --- metadata in Jazzy's layout ------------------------------------------------------
-
-
-def jazzy_bag_information(info: Mapping[str, Any]) -> dict[str, Any]:
-    """``rosbag2_bagfile_information`` in the key order and form Jazzy writes."""
-    topics = []
-    for entry in info["topics_with_message_count"]:
-        meta = entry["topic_metadata"]
-        qos = meta.get("offered_qos_profiles", [])
-        if isinstance(qos, str):
-            qos = yaml.safe_load(qos) if qos.strip() else []
-        topics.append(
+    ``start_ns`` and ``end_ns`` are the first and last receive times [ns since the
+    epoch]; without messages the start is ``2**63 - 1`` and the duration 0, as rosbag2's.
+    """
+    count = sum(t.message_count for t in topics)
+    start = start_ns if count else _NO_MESSAGE_START
+    duration = end_ns - start_ns if count else 0
+    return {
+        "version": ROSBAG2_VERSION,
+        "storage_identifier": storage_id,
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": count,
+        "topics_with_message_count": [
             {
                 "topic_metadata": {
-                    "name": meta["name"],
-                    "type": meta["type"],
-                    "serialization_format": meta["serialization_format"],
-                    "offered_qos_profiles": to_dicts(from_dicts(qos)),
-                    "type_description_hash": meta.get("type_description_hash", ""),
+                    "name": t.name,
+                    "type": t.type,
+                    "serialization_format": t.serialization_format,
+                    "offered_qos_profiles": dump_qos_v9(list(t.offered_qos)),
+                    "type_description_hash": t.type_hash,
                 },
-                "message_count": entry["message_count"],
+                "message_count": t.message_count,
             }
-        )
-    return {
-        "version": info["version"],
-        "storage_identifier": info["storage_identifier"],
-        "duration": {"nanoseconds": info["duration"]["nanoseconds"]},
-        "starting_time": {
-            "nanoseconds_since_epoch": info["starting_time"]["nanoseconds_since_epoch"]
-        },
-        "message_count": info["message_count"],
-        "topics_with_message_count": topics,
-        "compression_format": info.get("compression_format", ""),
-        "compression_mode": info.get("compression_mode", ""),
-        "relative_file_paths": list(info["relative_file_paths"]),
+            for t in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [file_name],
         "files": [
             {
-                "path": f["path"],
-                "starting_time": {
-                    "nanoseconds_since_epoch": f["starting_time"]["nanoseconds_since_epoch"]
-                },
-                "duration": {"nanoseconds": f["duration"]["nanoseconds"]},
-                "message_count": f["message_count"],
+                "path": file_name,
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": duration},
+                "message_count": count,
             }
-            for f in info.get("files", [])
         ],
-        "custom_data": dict(info["custom_data"]) if info.get("custom_data") else None,
+        "custom_data": None,
         "ros_distro": ROS_DISTRO,
     }
 
 
-def _jazzy_text(rosbags_text: str) -> str:
-    """Rewrite rosbags' serialized bag information in Jazzy's layout."""
-    return "\n".join(block_yaml(jazzy_bag_information(yaml.safe_load(rosbags_text))))
+# --- storage files -------------------------------------------------------------------
 
 
-class _McapStorage(McapWriter):
-    """rosbags' MCAP writer plus Jazzy's channel metadata and metadata record."""
+class _Storage(Protocol):
+    """One storage file of a bag being written."""
 
-    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
-        """Add a channel with ``offered_qos_profiles`` and ``topic_type_hash``."""
-        del offered_qos_profiles  # rosbags' text; Jazzy's layout is written instead
-        metadata = BytesIO()
-        write_string(metadata, "offered_qos_profiles")
-        write_string(metadata, _connection_qos_text(connection))
-        write_string(metadata, "topic_type_hash")
-        write_string(metadata, connection.digest)
-        ext = cast(ConnectionExtRosbag2, connection.ext)
-        self.channels.append(
-            Channel(
-                connection.id,
-                connection.msgtype,
-                connection.topic,
-                ext.serialization_format,
-                metadata.getvalue(),
+    path: Path
+
+    def add_topic(self, topic: _Topic, definition: MessageDefinition) -> int:
+        """Add ``topic`` (its ``key`` is not set yet); return the key to write it with."""
+        ...
+
+    def write(self, key: int, timestamp_ns: int, data: bytes) -> None:
+        """Write one message of the topic ``key``."""
+        ...
+
+    def close(self, information: str) -> None:
+        """Finish the file, with the bag information text stored inside it."""
+        ...
+
+    def abort(self) -> None:
+        """Close the file without finishing it."""
+        ...
+
+
+class _McapStorage:
+    """An MCAP file as Jazzy's rosbag2 writes it, through the mcap package's Writer.
+
+    Profile ``ros2``; one ``ros2msg`` schema per type; one ``cdr`` channel per topic
+    whose metadata holds ``offered_qos_profiles`` (YAML text) and ``topic_type_hash``;
+    uncompressed chunks (rosbag2's default); the bag information in the metadata record
+    ``rosbag2`` (key ``serialized_metadata``). Log and publish time are the receive time.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        directory.mkdir(mode=0o755, parents=True)
+        self.path = directory / f"{directory.name}.mcap"
+        self._file = self.path.open("xb")
+        self._mcap = McapWriter(self._file, compression=CompressionType.NONE)
+        self._mcap.start(profile="ros2", library=f"wmr_tracking (mcap {version('mcap')})")
+        self._schemas: dict[str, int] = {}
+
+    def add_topic(self, topic: _Topic, definition: MessageDefinition) -> int:
+        schema = self._schemas.get(topic.type)
+        if schema is None:
+            schema = self._mcap.register_schema(
+                topic.type, definition.encoding or "ros2msg", definition.text.encode()
             )
+            self._schemas[topic.type] = schema
+        metadata = {
+            "offered_qos_profiles": qos_yaml(topic.offered_qos),
+            "topic_type_hash": topic.type_hash,
+        }
+        return self._mcap.register_channel(topic.name, topic.serialization_format, schema, metadata)
+
+    def write(self, key: int, timestamp_ns: int, data: bytes) -> None:
+        self._mcap.add_message(key, timestamp_ns, data, timestamp_ns)
+
+    def close(self, information: str) -> None:
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": information})
+        self._mcap.finish()
+        self._file.close()
+
+    def abort(self) -> None:
+        self._file.close()
+
+
+class _Sqlite3Storage:
+    """An sqlite3 file written by rosbags' Writer (version 9).
+
+    rosbags names itself as the ``ros_distro``; :meth:`close` sets Jazzy's in the
+    ``schema`` table and stores the bag information of this module in ``metadata``.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self._writer = Writer(
+            directory, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.SQLITE3
         )
-        self.channel_stats[connection.id] = 0
-        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+        self._writer.open()
+        self.path = directory / f"{directory.name}.db3"
+        self._connections: list[Connection] = []
 
-    def close(self, version: int, metadata: str) -> None:
-        """Finish the file, with the bag information in Jazzy's layout."""
-        super().close(version, _jazzy_text(metadata))
+    def add_topic(self, topic: _Topic, definition: MessageDefinition) -> int:
+        connection = self._writer.add_connection(
+            topic.name,
+            topic.type,
+            msgdef=definition.text,
+            rihs01=topic.type_hash,
+            serialization_format=topic.serialization_format,
+            offered_qos_profiles=topic.offered_qos,
+        )
+        self._connections.append(connection)
+        return len(self._connections) - 1
 
+    def write(self, key: int, timestamp_ns: int, data: bytes) -> None:
+        self._writer.write(self._connections[key], timestamp_ns, data)
 
-class _Sqlite3Storage(Sqlite3Writer):
-    """rosbags' sqlite3 writer with Jazzy's QoS text and metadata layout."""
+    def close(self, information: str) -> None:
+        self._writer.close()
+        con = sqlite3.connect(self.path)
+        try:
+            with con:
+                con.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+                con.execute("UPDATE metadata SET metadata = ?", (information,))
+        finally:
+            con.close()
 
-    def __init__(self, path: Path, compression: Any) -> None:
-        super().__init__(path, compression)
-        self.cursor.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
-
-    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
-        """Add a topic row with the QoS text in Jazzy's layout."""
-        del offered_qos_profiles
-        super().add_connection(connection, _connection_qos_text(connection))
-
-    def close(self, version: int, metadata: str) -> None:
-        """Commit, with the bag information in Jazzy's layout."""
-        super().close(version, _jazzy_text(metadata))
-
-
-class _Writer(Writer):
-    STORAGE_PLUGINS = {  # noqa: RUF012 - rosbags' own class attribute, overridden
-        StoragePlugin.SQLITE3: _Sqlite3Storage,
-        StoragePlugin.MCAP: _McapStorage,
-    }
+    def abort(self) -> None:
+        self._writer.abort()
 
 
 # --- message definitions -------------------------------------------------------------
@@ -378,18 +391,23 @@ class BagWriter:
         self.path = check_output_path(path)
         self.storage = storage
         if self.path.is_dir():
-            self.path.rmdir()  # empty: rosbags creates the directory itself
-        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self._writer = _Writer(self.path, version=ROSBAG2_VERSION, storage_plugin=plugin)
-        self._connections: dict[str, Connection] = {}
-        self._counts: dict[str, int] = {}
+            self.path.rmdir()  # empty: the storage creates the directory itself
+        self._topics: dict[str, _Topic] = {}
+        self._start_ns = _NO_MESSAGE_START
+        self._end_ns = 0
         self._open = False
         try:
-            self._writer.open()
+            self._storage: _Storage = (
+                _McapStorage(self.path) if storage == "mcap" else _Sqlite3Storage(self.path)
+            )
         except WriterError as exc:
             raise BagWriteError(f"cannot create bag {self.path}: {exc}") from None
-        except OSError as exc:
-            raise self._error(exc, "creating") from None
+        except (OSError, sqlite3.Error) as exc:
+            if _space_error(exc):
+                raise DiskFullError(
+                    f"no space left on device while creating bag {self.path}"
+                ) from None
+            raise BagWriteError(f"error while creating bag {self.path}: {exc}") from None
         self._open = True
 
     def _error(self, exc: BaseException, doing: str) -> BagWriteError:
@@ -405,23 +423,24 @@ class BagWriter:
     @property
     def topics(self) -> list[str]:
         """The topics added so far."""
-        return list(self._connections)
+        return list(self._topics)
 
     @property
     def message_count(self) -> int:
         """Messages written so far."""
-        return sum(self._counts.values())
+        return sum(t.message_count for t in self._topics.values())
 
     def count(self, topic: str) -> int:
         """Messages written so far on ``topic``."""
-        return self._counts.get(topic, 0)
+        entry = self._topics.get(topic)
+        return entry.message_count if entry else 0
 
     def add_topic(
         self,
         name: str,
         type_name: str,
         *,
-        offered_qos: Iterable[QosProfile] = (),
+        offered_qos: Iterable[Qos] = (),
         type_hash: str = "",
         serialization_format: str = "cdr",
         definition: MessageDefinition | None = None,
@@ -432,7 +451,7 @@ class BagWriter:
         """
         if not self._open:
             raise BagWriteError(f"bag {self.path} is closed")
-        if name in self._connections:
+        if name in self._topics:
             raise BagWriteError(f"topic {name} is already in bag {self.path}")
         if definition is None:
             definition = find_message_definition(type_name, type_hash)
@@ -442,43 +461,48 @@ class BagWriter:
                 f"cannot add topic {name} to bag {self.path}: the type hash of {type_name} "
                 "is not known"
             )
+        topic = _Topic(name, type_name, serialization_format, tuple(offered_qos), type_hash, 0)
         try:
-            connection = self._writer.add_connection(
-                name,
-                type_name,
-                msgdef=definition.text,
-                rihs01=type_hash,
-                serialization_format=serialization_format,
-                offered_qos_profiles=[to_rosbags_qos(q) for q in offered_qos],
-            )
+            topic.key = self._storage.add_topic(topic, definition)
         except WriterError as exc:
             raise BagWriteError(f"cannot add topic {name} to bag {self.path}: {exc}") from None
         except (OSError, sqlite3.Error) as exc:
             raise self._error(exc, "writing") from None
-        self._connections[name] = connection
-        self._counts[name] = 0
+        self._topics[name] = topic
 
     def write(self, topic: str, data: bytes, timestamp_ns: int) -> None:
         """Write one message of ``topic``: raw CDR ``data`` received at ``timestamp_ns``."""
-        connection = self._connections.get(topic)
-        if connection is None:
+        entry = self._topics.get(topic)
+        if entry is None:
             raise BagWriteError(f"topic {topic} was not added to bag {self.path}")
         if not self._open:
             raise BagWriteError(f"bag {self.path} is closed")
         try:
-            self._writer.write(connection, timestamp_ns, data)
+            self._storage.write(entry.key, timestamp_ns, data)
         except (OSError, sqlite3.Error) as exc:
             raise self._error(exc, "writing") from None
-        self._counts[topic] += 1
+        entry.message_count += 1
+        self._start_ns = min(self._start_ns, timestamp_ns)
+        self._end_ns = max(self._end_ns, timestamp_ns)
 
     def close(self) -> None:
         """Finalize the bag: index, summary and ``metadata.yaml``. Idempotent."""
         if not self._open:
             return
+        info = bag_information(
+            self.storage,
+            self._storage.path.name,
+            list(self._topics.values()),
+            self._start_ns,
+            self._end_ns,
+        )
         try:
-            self._writer.close()
+            self._storage.close(dump_yaml(info))
             self._open = False
-            _rewrite_metadata_yaml(self.path / "metadata.yaml")
+            meta = self.path / "metadata.yaml"
+            tmp = meta.with_suffix(".yaml.tmp")
+            tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
+            tmp.replace(meta)
         except (OSError, sqlite3.Error) as exc:
             raise self._error(exc, "finalizing") from None
 
@@ -487,7 +511,7 @@ class BagWriter:
         if self._open:
             self._open = False
             with contextlib.suppress(Exception):  # after a failure: best effort
-                self._writer.abort()
+                self._storage.abort()
 
     def __enter__(self) -> BagWriter:
         return self
@@ -502,15 +526,6 @@ class BagWriter:
             self.close()
         else:
             self.abort()
-
-
-def _rewrite_metadata_yaml(path: Path) -> None:
-    """Rewrite rosbags' ``metadata.yaml`` in Jazzy's layout (atomically)."""
-    info = yaml.safe_load(path.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
-    text = "\n".join(block_yaml({"rosbag2_bagfile_information": jazzy_bag_information(info)}))
-    tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(text + "\n", encoding="utf-8")
-    tmp.replace(path)
 
 
 # --- reading -------------------------------------------------------------------------
@@ -578,7 +593,7 @@ class BagReader:
             raise BagReadError(f"cannot read bag {self.path}: {_reason(exc)}") from None
         try:
             self.topics: dict[str, TopicInfo] = self._topics()
-        except (QosError, ValueError, KeyError) as exc:
+        except (ValueError, KeyError) as exc:
             self._reader.close()
             raise BagReadError(f"cannot read bag {self.path}: {_reason(exc)}") from None
 
@@ -618,7 +633,7 @@ class BagReader:
                 name=c.topic,
                 type=c.msgtype,
                 serialization_format=ext.serialization_format,
-                offered_qos=tuple(from_rosbags_qos(q) for q in ext.offered_qos_profiles),
+                offered_qos=tuple(ext.offered_qos_profiles),
                 type_hash=c.digest,
                 message_count=c.msgcount,
             )
