@@ -42,9 +42,22 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.serialization import serialize_message
-from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
@@ -54,6 +67,7 @@ from test.rosgraph import fresh_domain, python_module, ros_process
 from wmr_tracking.bag import qos as q
 from wmr_tracking.bag.cli import play_main, record_main
 from wmr_tracking.bag.player import select_topics
+from wmr_tracking.bag.ros_common import from_rclpy_qos, to_rclpy_qos
 from wmr_tracking.bag.storage import BagReader, BagWriter, MessageDefinition
 
 pytestmark = pytest.mark.graph
@@ -311,7 +325,7 @@ GAPS_MS = [10, 30, 70] * 20
 def timing_bag(path: Path) -> np.ndarray:
     stamps = T0 + 1_000_000 * np.concatenate([[0], np.cumsum(GAPS_MS)])
     with BagWriter(path) as w:
-        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.QosProfile()])
+        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.DEFAULT_QOS])
         for i, t in enumerate(stamps):
             w.write("/tick", serialize_message(String(data=str(i))), int(t))
     return stamps
@@ -398,8 +412,8 @@ def test_clock_follows_the_bag_time(probe: Probe, tmp_path: Path) -> None:
 
 def two_topic_bag(path: Path, n: int = 5, gap_ns: int = 10_000_000) -> None:
     with BagWriter(path) as w:
-        w.add_topic("/a", "std_msgs/msg/String", offered_qos=[q.QosProfile()])
-        w.add_topic("/b", "std_msgs/msg/String", offered_qos=[q.QosProfile()])
+        w.add_topic("/a", "std_msgs/msg/String", offered_qos=[q.DEFAULT_QOS])
+        w.add_topic("/b", "std_msgs/msg/String", offered_qos=[q.DEFAULT_QOS])
         for i in range(n):
             w.write("/a", serialize_message(String(data=f"a{i}")), T0 + gap_ns * i)
             w.write("/b", serialize_message(String(data=f"b{i}")), T0 + gap_ns * i + 1)
@@ -450,16 +464,67 @@ def test_loop_repeats(probe: Probe, tmp_path: Path) -> None:
     assert data[:15] == [f"a{i}" for i in range(5)] * 3
 
 
+def test_qos_converts_between_rclpy_and_rosbags() -> None:
+    exotic = Qos(
+        history=QosHistory.KEEP_ALL,
+        depth=0,
+        reliability=QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL,
+        deadline=QosTime(1, 500_000_000),
+        lifespan=QosTime(10, 0),
+        liveliness=QosLiveliness.MANUAL_BY_TOPIC,
+        liveliness_lease_duration=QosTime(0, 250_000_000),
+        avoid_ros_namespace_conventions=True,
+    )
+    rclpy_qos = to_rclpy_qos(exotic)
+    assert (rclpy_qos.history, rclpy_qos.reliability, rclpy_qos.liveliness) == (
+        HistoryPolicy.KEEP_ALL,
+        ReliabilityPolicy.BEST_EFFORT,
+        LivelinessPolicy.MANUAL_BY_TOPIC,
+    )
+    assert rclpy_qos.deadline.nanoseconds == 1_500_000_000
+    assert from_rclpy_qos(rclpy_qos) == exotic
+    # What discovery reports: history unknown, infinite durations (2**63 - 1 ns).
+    infinite = Duration(nanoseconds=2**63 - 1)
+    discovered = qos(
+        history=HistoryPolicy.UNKNOWN,
+        depth=0,
+        liveliness=LivelinessPolicy.AUTOMATIC,
+        deadline=infinite,
+        lifespan=infinite,
+        liveliness_lease_duration=infinite,
+    )
+    assert from_rclpy_qos(discovered) == q.DEFAULT_QOS._replace(history=QosHistory.UNKNOWN, depth=0)
+    # An endpoint cannot ask for unknown policies or infinite durations: rmw's defaults.
+    offer = to_rclpy_qos(from_rclpy_qos(discovered))
+    assert (offer.history, offer.depth, offer.deadline.nanoseconds) == (
+        HistoryPolicy.KEEP_LAST,
+        1,
+        0,
+    )
+    unknown = q.DEFAULT_QOS._replace(
+        reliability=QosReliability.UNKNOWN,
+        durability=QosDurability.UNKNOWN,
+        liveliness=QosLiveliness.UNKNOWN,
+    )
+    offer = to_rclpy_qos(unknown)
+    assert (offer.reliability, offer.durability, offer.liveliness) == (
+        ReliabilityPolicy.SYSTEM_DEFAULT,
+        DurabilityPolicy.SYSTEM_DEFAULT,
+        LivelinessPolicy.SYSTEM_DEFAULT,
+    )
+
+
 def test_replay_offers_the_recorded_qos(probe: Probe, tmp_path: Path) -> None:
-    latched = q.QosProfile(
-        history=q.History.UNKNOWN, depth=0, durability=q.Durability.TRANSIENT_LOCAL
+    latched = q.DEFAULT_QOS._replace(
+        history=QosHistory.UNKNOWN, depth=0, durability=QosDurability.TRANSIENT_LOCAL
     )
     with BagWriter(tmp_path / "bag") as w:
         w.add_topic("/plan", "nav_msgs/msg/Path", offered_qos=[latched])
         w.add_topic(
             "/tick",
             "std_msgs/msg/String",
-            offered_qos=[q.QosProfile(history=q.History.UNKNOWN, depth=0)],
+            offered_qos=[q.DEFAULT_QOS._replace(history=QosHistory.UNKNOWN, depth=0)],
         )
         w.write("/plan", serialize_message(plan()), T0)
         for i in range(100):  # 10 s: the player is stopped long before its end
@@ -541,7 +606,7 @@ def test_play_rejects_what_it_cannot_play(
             type_hash="RIHS01_" + "1" * 64,
             definition=MessageDefinition("ros2msg", "int32 x\n"),
         )
-        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.QosProfile()])
+        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.DEFAULT_QOS])
         w.write("/ghost", b"\x00\x01\x00\x00\x05\x00\x00\x00", T0)
         w.write("/tick", serialize_message(String(data="x")), T0)
     warnings: list[str] = []

@@ -1,8 +1,10 @@
-"""Bag storage and QoS text, without ROS: Jazzy's layout, round trips, every read error."""
+"""Bag storage without ROS: rosbag2's layout (against bags rosbag2 wrote), round trips,
+the QoS adaptation rules, every read error."""
 
 from __future__ import annotations
 
 import errno
+import re
 import shutil
 import sqlite3
 import sys
@@ -13,6 +15,14 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
@@ -26,6 +36,7 @@ from wmr_tracking.bag.storage import (
     OutputPathError,
     check_output_path,
     find_message_definition,
+    qos_yaml,
 )
 
 TS = get_typestore(Stores.ROS2_JAZZY)
@@ -38,84 +49,29 @@ HASHES = {
     PATH: "RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b",
     TWIST: TS.hash_rihs01(TWIST),
 }
+RIHS01 = re.compile(r"^RIHS01_[0-9a-f]{64}$")
 # What Fast DDS reports for a discovered publisher: history and depth are not sent.
-DISCOVERED = q.QosProfile(history=q.History.UNKNOWN, depth=0)
-LATCHED = q.QosProfile(history=q.History.UNKNOWN, depth=0, durability=q.Durability.TRANSIENT_LOCAL)
+DISCOVERED = q.DEFAULT_QOS._replace(history=QosHistory.UNKNOWN, depth=0)
+LATCHED = DISCOVERED._replace(durability=QosDurability.TRANSIENT_LOCAL)
 
-# Jazzy's rosbag2 (qos.cpp, version 9) serializes a discovered volatile publisher so;
-# rosbags' own test fixture for version 9 and recorded Jazzy bags show the same fields.
-JAZZY_QOS_TEXT = """\
-- history: unknown
-  depth: 0
-  reliability: reliable
-  durability: volatile
-  deadline:
-    sec: 9223372036
-    nsec: 854775807
-  lifespan:
-    sec: 9223372036
-    nsec: 854775807
-  liveliness: automatic
-  liveliness_lease_duration:
-    sec: 9223372036
-    nsec: 854775807
-  avoid_ros_namespace_conventions: false"""
 
-# Version ≤ 8 (Humble, Iron) wrote integers, in a string; a real Humble recording's text.
-HUMBLE_QOS_TEXT = (
-    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n"
-    "    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n"
-    "    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n"
-    "    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false"
-)
+def _rosbag2_bags() -> Path:
+    """``shared/fixtures/rosbag2`` beside the clone (or beside a folder of worktrees)."""
+    repo = Path(__file__).resolve().parents[1]
+    for parent in repo.parents:
+        if (found := parent / "shared" / "fixtures" / "rosbag2").is_dir():
+            return found
+    raise FileNotFoundError(f"no shared/fixtures/rosbag2 beside {repo} or above it")
 
-# metadata.yaml as Jazzy's `ros2 bag record` writes it (key order, nesting, `~`, `""`).
-JAZZY_METADATA = """\
-rosbag2_bagfile_information:
-  version: 9
-  storage_identifier: mcap
-  duration:
-    nanoseconds: 20000000
-  starting_time:
-    nanoseconds_since_epoch: 1700000000000000000
-  message_count: 3
-  topics_with_message_count:
-    - topic_metadata:
-        name: /chatter
-        type: std_msgs/msg/String
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: STRING_HASH
-      message_count: 3
-  compression_format: ""
-  compression_mode: ""
-  relative_file_paths:
-    - jazzy.mcap
-  files:
-    - path: jazzy.mcap
-      starting_time:
-        nanoseconds_since_epoch: 1700000000000000000
-      duration:
-        nanoseconds: 20000000
-      message_count: 3
-  custom_data: ~
-  ros_distro: jazzy
-""".replace("STRING_HASH", HASHES[STRING])
+
+# Bags that rosbag2 itself wrote: ros2/rosbag2, branch jazzy, commit 64717ee8, directory
+# rosbag2_tests/resources/ (Apache-2.0; SOURCE.md there). Metadata version 8 (and 7 for
+# cdr_test); Jazzy writes version 9, whose differences the layout tests state.
+ROSBAG2 = _rosbag2_bags()
+REAL_MCAP = ROSBAG2 / "mcap" / "bag_with_topics_and_service_events"
+REAL_SQLITE3 = ROSBAG2 / "sqlite3" / "bag_with_topics_and_service_events"
+REAL_CDR_TEST = ROSBAG2 / "mcap" / "cdr_test"
+REAL_BAGS = {"mcap": REAL_MCAP, "sqlite3": REAL_SQLITE3}
 
 T0 = 1_700_000_000_000_000_000
 
@@ -177,117 +133,352 @@ def value(topic: str, msg: Any) -> Any:
     return msg.header.frame_id
 
 
-# --- QoS text ------------------------------------------------------------------------
+# --- QoS: the adaptation rules, and what bags rosbag2 wrote say ---------------------
 
-
-def test_qos_yaml_is_jazzys_text() -> None:
-    assert q.to_yaml([DISCOVERED]) == JAZZY_QOS_TEXT
-    assert q.to_yaml([]) == "[]"
-    assert q.from_yaml(JAZZY_QOS_TEXT) == [DISCOVERED]
-
-
-def test_qos_reads_version_8_integers() -> None:
-    assert q.from_yaml(HUMBLE_QOS_TEXT) == [DISCOVERED]
-    assert q.from_yaml("") == []
+EXOTIC = Qos(
+    history=QosHistory.KEEP_ALL,
+    depth=0,
+    reliability=QosReliability.BEST_EFFORT,
+    durability=QosDurability.VOLATILE,
+    deadline=QosTime(1, 500_000_000),
+    lifespan=QosTime(10, 0),
+    liveliness=QosLiveliness.MANUAL_BY_TOPIC,
+    liveliness_lease_duration=QosTime(0, 250_000_000),
+    avoid_ros_namespace_conventions=True,
+)
 
 
 @pytest.mark.parametrize(
-    "profile",
+    ("bag", "expected"),
     [
-        q.QosProfile(),
-        LATCHED,
-        q.QosProfile(
-            history=q.History.KEEP_ALL,
-            depth=0,
-            reliability=q.Reliability.BEST_EFFORT,
-            deadline_ns=1_500_000_000,
-            lifespan_ns=10 * 10**9,
-            liveliness=q.Liveliness.MANUAL_BY_TOPIC,
-            liveliness_lease_duration_ns=250_000_000,
-            avoid_ros_namespace_conventions=True,
+        # Version 8: integers in a string. The topics' publishers were volatile, the
+        # service event publishers transient local; history is not discovered.
+        (
+            REAL_MCAP,
+            {"/test_topic1": (DISCOVERED,), "/test_service1/_service_event": (LATCHED,)},
+        ),
+        (
+            REAL_SQLITE3,
+            {"/test_topic2": (DISCOVERED,), "/test_service2/_service_event": (LATCHED,)},
+        ),
+        # Version 7, recorded before rmw reported infinite durations: zeros, depth known.
+        (
+            REAL_CDR_TEST,
+            {
+                "/test_topic": (
+                    LATCHED._replace(
+                        depth=3,
+                        deadline=QosTime(0, 0),
+                        lifespan=QosTime(0, 0),
+                        liveliness_lease_duration=QosTime(0, 0),
+                    ),
+                )
+            },
         ),
     ],
+    ids=["mcap-v8", "sqlite3-v8", "mcap-v7"],
 )
-def test_qos_round_trip(profile: q.QosProfile) -> None:
-    assert q.from_yaml(q.to_yaml([profile, q.QosProfile()])) == [profile, q.QosProfile()]
-    assert q.from_dicts(q.to_dicts([profile])) == [profile]
+def test_bags_rosbag2_wrote_are_read(bag: Path, expected: dict[str, tuple[Qos, ...]]) -> None:
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
+    with BagReader(bag) as reader:
+        for topic, profiles in expected.items():
+            assert reader.topics[topic].offered_qos == profiles
+        assert {t: i.message_count for t, i in reader.topics.items()} == counts
+        messages = list(reader.messages())
+    assert len(messages) == meta["message_count"] == sum(counts.values())
+    assert [m.timestamp_ns for m in messages] == sorted(m.timestamp_ns for m in messages)
+    assert messages[0].timestamp_ns == meta["starting_time"]["nanoseconds_since_epoch"]
+    assert messages[-1].timestamp_ns - messages[0].timestamp_ns == meta["duration"]["nanoseconds"]
 
 
-@pytest.mark.parametrize(
-    ("text", "match"),
-    [
-        ("- history: keep_some\n  depth: 1", r"history: unknown name 'keep_some'"),
-        ("{a: 1}", r"expected a list"),
-        ("- history: keep_last\n  depth: 1", r"missing key 'reliability'"),
-        ("- [1, 2]", r"expected a mapping"),
-        ("- {history: 1, depth: -3}", r"depth: expected a non-negative integer"),
-        ("- history: [", r"not valid YAML"),
-    ],
-)
-def test_qos_bad_text_says_why(text: str, match: str) -> None:
-    with pytest.raises(q.QosError, match=match):
-        q.from_yaml(text)
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_qos_round_trip(tmp_path: Path, storage: str) -> None:
+    profiles = {
+        "/default": (q.DEFAULT_QOS,),
+        "/latched": (LATCHED,),
+        "/exotic": (EXOTIC, q.DEFAULT_QOS),
+        "/none": (),
+    }
+    with BagWriter(tmp_path / "bag", storage) as w:
+        for topic, offered in profiles.items():
+            w.add_topic(topic, STRING, offered_qos=offered)
+    with BagReader(tmp_path / "bag") as bag:
+        assert {t: i.offered_qos for t, i in bag.topics.items()} == profiles
+    assert qos_yaml([]) == "[]"
 
 
 def test_recorder_request_adapts_to_offers() -> None:
-    reliable_latched = q.QosProfile(durability=q.Durability.TRANSIENT_LOCAL)
-    best_effort = q.QosProfile(reliability=q.Reliability.BEST_EFFORT)
+    reliable_latched = q.DEFAULT_QOS._replace(durability=QosDurability.TRANSIENT_LOCAL)
+    best_effort = q.DEFAULT_QOS._replace(reliability=QosReliability.BEST_EFFORT)
     req = q.adapt_request_to_offers([reliable_latched, reliable_latched], 100)
+    assert req == q.DEFAULT_QOS._replace(depth=100, durability=QosDurability.TRANSIENT_LOCAL)
+    req = q.adapt_request_to_offers([reliable_latched, best_effort], 100)
     assert (req.reliability, req.durability, req.history, req.depth) == (
-        q.Reliability.RELIABLE,
-        q.Durability.TRANSIENT_LOCAL,
-        q.History.KEEP_LAST,
+        QosReliability.BEST_EFFORT,
+        QosDurability.VOLATILE,
+        QosHistory.KEEP_LAST,
         100,
     )
-    req = q.adapt_request_to_offers([reliable_latched, best_effort], 100)
-    assert (req.reliability, req.durability) == (
-        q.Reliability.BEST_EFFORT,
-        q.Durability.VOLATILE,
+    # The offers' deadline and liveliness are not requested: every publisher matches.
+    assert q.adapt_request_to_offers([EXOTIC], 7) == q.DEFAULT_QOS._replace(
+        depth=7, reliability=QosReliability.BEST_EFFORT
     )
-    assert q.adapt_request_to_offers([q.QosProfile(depth=5000)], 100).depth == 5000
+    assert q.adapt_request_to_offers([q.DEFAULT_QOS._replace(depth=5000)], 100).depth == 5000
+    assert q.adapt_request_to_offers([], 100).reliability == QosReliability.BEST_EFFORT
 
 
 def test_player_offer_adapts_to_recorded_offers() -> None:
     offer, agreed = q.adapt_offer_to_recorded_offers([LATCHED, LATCHED])
     assert agreed
-    assert (offer.durability, offer.history, offer.depth) == (
-        q.Durability.TRANSIENT_LOCAL,
-        q.History.KEEP_LAST,
-        q.DEFAULT_DEPTH,
+    assert offer == LATCHED._replace(history=QosHistory.KEEP_LAST, depth=q.DEFAULT_DEPTH)
+    offer, agreed = q.adapt_offer_to_recorded_offers(
+        [EXOTIC._replace(history=QosHistory.KEEP_LAST, depth=50)]
     )
+    assert agreed
+    assert offer == EXOTIC._replace(history=QosHistory.KEEP_LAST, depth=50)
+    # Lifespan and history do not decide matching; durability does.
+    assert q.adapt_offer_to_recorded_offers([LATCHED, LATCHED._replace(lifespan=QosTime(1, 0))])[1]
     offer, agreed = q.adapt_offer_to_recorded_offers([LATCHED, DISCOVERED])
     assert not agreed
-    assert offer == q.QosProfile()
-    assert q.adapt_offer_to_recorded_offers([]) == (q.QosProfile(), True)
+    assert offer == q.DEFAULT_QOS
+    assert q.adapt_offer_to_recorded_offers([]) == (q.DEFAULT_QOS, True)
 
 
-@pytest.mark.parametrize(
-    ("scalar", "text"),
-    [
-        ("", '""'),
-        ("123", '"123"'),
-        ("true", '"true"'),
-        ("/a/b", "/a/b"),
-        (None, "~"),
-        ("a: b", '"a: b"'),
-        ("x #y", '"x #y"'),
-        (False, "false"),
-        (-5, "-5"),
-    ],
-)
-def test_yaml_scalars_read_back(scalar: Any, text: str) -> None:
-    assert q.yaml_scalar(scalar) == text
-    assert yaml.safe_load(f"k: {text}")["k"] == scalar
+# --- the layout, compared with bags rosbag2 wrote --------------------------------------
+
+POLICIES = {
+    "history": QosHistory,
+    "reliability": QosReliability,
+    "durability": QosDurability,
+    "liveliness": QosLiveliness,
+}
 
 
-def test_block_yaml_reads_back() -> None:
-    tree: dict[str, Any] = {
-        "a": [{"b": {"c": [1, 2]}, "d": []}, "e", [3]],
-        "f": {},
-        "g": "",
-        "h": None,
+def qos_as_version_9(text: str) -> list[dict[str, Any]]:
+    """A version ≤ 8 ``offered_qos_profiles`` string as version 9 writes it.
+
+    What changed in version 9 (rosbag2's yaml.hpp; e.g. ros2/rosbag2, file
+    rosbag2_tests/resources/mcap/bag_with_topics_and_service_events_and_action/metadata.yaml
+    at commit 92b5beb7, a version-9 bag rosbag2 wrote on rolling): the list is YAML
+    itself, not a string, and the four policies are rmw's lower-case names, not integers.
+    """
+    profiles: list[dict[str, Any]] = yaml.safe_load(text)
+    return [
+        {k: POLICIES[k](v).name.lower() if k in POLICIES else v for k, v in p.items()}
+        for p in profiles
+    ]
+
+
+def information_as_version_9(info: dict[str, Any]) -> dict[str, Any]:
+    """Version-8 bag information with its QoS strings as version 9 writes them."""
+    for entry in info["topics_with_message_count"]:
+        meta = entry["topic_metadata"]
+        meta["offered_qos_profiles"] = qos_as_version_9(meta["offered_qos_profiles"])
+    return info
+
+
+def shape(node: Any) -> Any:
+    """The layout of a parsed YAML tree: keys in order, the types of the values."""
+    if isinstance(node, dict):
+        return [(key, shape(value)) for key, value in node.items()]
+    if isinstance(node, list):
+        return ("list", sorted({repr(shape(item)) for item in node}))
+    return type(node).__name__
+
+
+def metadata_yaml(bag: Path) -> dict[str, Any]:
+    info: dict[str, Any] = yaml.safe_load((bag / "metadata.yaml").read_text())
+    assert list(info) == ["rosbag2_bagfile_information"]
+    return dict(info["rosbag2_bagfile_information"])
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_metadata_yaml_has_rosbag2s_layout(tmp_path: Path, storage: str) -> None:
+    make_bag(tmp_path / "bag", storage)
+    ours = metadata_yaml(tmp_path / "bag")
+    real = information_as_version_9(metadata_yaml(REAL_BAGS[storage]))
+    # Keys, their order and nesting, and the types of the values, all the way down.
+    assert shape(ours) == shape(real)
+    assert shape(real)[-1] == ("ros_distro", "str")  # also written by version 8 on jazzy
+    assert (real["version"], real["ros_distro"]) == (8, "")  # $ROS_DISTRO was not set
+    # The QoS of publishers alike (reliable, volatile, history unknown) reads the same.
+    (real_qos,) = next(
+        t["topic_metadata"]["offered_qos_profiles"]
+        for t in real["topics_with_message_count"]
+        if t["topic_metadata"]["name"] == "/test_topic1"
+    )
+    (chatter,) = ours["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"]
+    assert chatter == real_qos
+    # And the values of ours.
+    name = f"bag.{'mcap' if storage == 'mcap' else 'db3'}"
+    assert ours == ours | {
+        "version": 9,
+        "storage_identifier": storage,
+        "duration": {"nanoseconds": 20_000_500},
+        "starting_time": {"nanoseconds_since_epoch": T0},
+        "message_count": 41,
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [name],
+        "files": [
+            {
+                "path": name,
+                "starting_time": {"nanoseconds_since_epoch": T0},
+                "duration": {"nanoseconds": 20_000_500},
+                "message_count": 41,
+            }
+        ],
+        "custom_data": None,
+        "ros_distro": "jazzy",
     }
-    assert yaml.safe_load("\n".join(q.block_yaml(tree))) == tree
+    assert [
+        (
+            t["topic_metadata"]["name"],
+            t["message_count"],
+            t["topic_metadata"]["type_description_hash"],
+        )
+        for t in ours["topics_with_message_count"]
+    ] == [("/chatter", 20, HASHES[STRING]), ("/cmd", 20, HASHES[TWIST]), ("/plan", 1, HASHES[PATH])]
+
+
+def mcap_layout(path: Path) -> dict[str, Any]:
+    """What a reader of an MCAP file sees of its layout (independent of rosbags)."""
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert summary is not None
+        records = [(m.name, m.metadata) for m in reader.iter_metadata()]
+        messages = list(reader.iter_messages())
+    channels = list(summary.channels.values())
+    return {
+        "profile": header.profile,
+        "schema encodings": {s.encoding for s in summary.schemas.values()},
+        "message encodings": {c.message_encoding for c in channels},
+        "channel metadata keys": {frozenset(c.metadata) for c in channels},
+        "type hashes": all(RIHS01.match(c.metadata["topic_type_hash"]) for c in channels),
+        "chunk compression": {i.compression for i in summary.chunk_indexes},
+        "metadata records": {(name, frozenset(data)) for name, data in records},
+        "log time is publish time": all(m.log_time == m.publish_time for _, _, m in messages),
+        "sequence": {m.sequence for _, _, m in messages},
+        "qos": {c.topic: c.metadata["offered_qos_profiles"] for c in channels},
+        "topics": {
+            c.topic: (summary.schemas[c.schema_id].name, c.metadata["topic_type_hash"])
+            for c in channels
+        },
+        "information": yaml.safe_load(records[-1][1]["serialized_metadata"]),
+    }
+
+
+def test_mcap_summary_has_rosbag2s_layout(tmp_path: Path) -> None:
+    make_bag(tmp_path / "bag")
+    ours = mcap_layout(tmp_path / "bag" / "bag.mcap")
+    real = mcap_layout(REAL_MCAP / "bag_with_topics_and_service_events.mcap")
+    same = [
+        "profile",
+        "schema encodings",
+        "message encodings",
+        "channel metadata keys",
+        "type hashes",
+        "chunk compression",
+        "metadata records",
+        "log time is publish time",
+        "sequence",
+    ]
+    assert {k: ours[k] for k in same} == {k: real[k] for k in same}
+    assert ours["profile"] == "ros2"
+    assert ours["schema encodings"] == {"ros2msg"}
+    assert ours["message encodings"] == {"cdr"}
+    assert ours["channel metadata keys"] == {frozenset({"offered_qos_profiles", "topic_type_hash"})}
+    assert ours["metadata records"] == {("rosbag2", frozenset({"serialized_metadata"}))}
+    assert ours["topics"] == {
+        "/chatter": (STRING, HASHES[STRING]),
+        "/cmd": (TWIST, HASHES[TWIST]),
+        "/plan": (PATH, HASHES[PATH]),
+    }
+    # A channel's QoS text: YAML of the same list (names from version 9 on).
+    assert shape(yaml.safe_load(ours["qos"]["/chatter"])) == shape(
+        qos_as_version_9(real["qos"]["/test_topic1"])
+    )
+    assert yaml.safe_load(ours["qos"]["/chatter"]) == qos_as_version_9(real["qos"]["/test_topic1"])
+    assert yaml.safe_load(ours["qos"]["/plan"]) == qos_as_version_9(
+        real["qos"]["/test_service1/_service_event"]
+    )
+    # The stored bag information is metadata.yaml's, in both.
+    assert ours["information"] == metadata_yaml(tmp_path / "bag")
+    assert information_as_version_9(real["information"]) == information_as_version_9(
+        metadata_yaml(REAL_MCAP)
+    ) | {
+        "relative_file_paths": real["information"]["relative_file_paths"],
+        "files": real["information"]["files"],
+    }
+
+
+def test_mcap_is_decoded_by_an_independent_reader(tmp_path: Path) -> None:
+    make_bag(tmp_path / "bag")
+    with (tmp_path / "bag" / "bag.mcap").open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        decoded = [(c.topic, value(c.topic, m)) for _, c, _, m in reader.iter_decoded_messages()]
+    assert len(decoded) == 41
+    assert ("/chatter", "hello 7") in decoded
+    assert ("/cmd", 0.5 * 19) in decoded
+    assert ("/plan", "map") in decoded
+
+
+def sqlite3_layout(path: Path) -> dict[str, Any]:
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        tables = [n for (n,) in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        return {
+            "columns": {
+                t: [row[1:] for row in con.execute(f"PRAGMA table_info({t})")] for t in tables
+            },
+            "indexes": sorted(
+                con.execute("SELECT name, tbl_name FROM sqlite_master WHERE type = 'index'")
+            ),
+            "schema": con.execute("SELECT schema_version, ros_distro FROM schema").fetchall(),
+            "metadata": con.execute("SELECT metadata_version, metadata FROM metadata").fetchall(),
+            "topics": {
+                name: (qos, type_hash)
+                for name, qos, type_hash in con.execute(
+                    "SELECT name, offered_qos_profiles, type_description_hash FROM topics"
+                )
+            },
+            "definitions": dict(
+                con.execute("SELECT topic_type, encoding FROM message_definitions")
+            ),
+            "twist definition": con.execute(
+                "SELECT encoded_message_definition FROM message_definitions WHERE topic_type = ?",
+                (TWIST,),
+            ).fetchall(),
+        }
+    finally:
+        con.close()
+
+
+def test_sqlite3_tables_have_rosbag2s_layout(tmp_path: Path) -> None:
+    make_bag(tmp_path / "bag", "sqlite3")
+    ours = sqlite3_layout(tmp_path / "bag" / "bag.db3")
+    real = sqlite3_layout(REAL_SQLITE3 / "bag_with_topics_and_service_events.db3")
+    assert ours["columns"] == real["columns"]  # names, types, NOT NULL, keys
+    assert ours["indexes"] == real["indexes"] == [("timestamp_idx", "messages")]
+    assert ours["schema"] == [(4, "jazzy")]
+    assert real["schema"] == [(4, "")]  # rosbag2 writes $ROS_DISTRO, unset in that run
+    # The bag information: metadata.yaml's, version 9 (rosbag2 also wrote one at open).
+    ((version, text),) = ours["metadata"]
+    assert version == 9
+    assert yaml.safe_load(text) == metadata_yaml(tmp_path / "bag")
+    assert {v for v, _ in real["metadata"]} == {8}
+    # The QoS text of a topic: rosbags' YAML of the list (mapping order is free in YAML).
+    qos, type_hash = ours["topics"]["/chatter"]
+    assert type_hash == HASHES[STRING]
+    assert yaml.safe_load(qos) == qos_as_version_9(real["topics"]["/test_topic1"][0])
+    assert yaml.safe_load(qos) == yaml.safe_load(qos_yaml([DISCOVERED]))
+    assert set(ours["definitions"].values()) == set(real["definitions"].values()) == {"ros2msg"}
+    assert "MSG: std_msgs/Header" in ours["twist definition"][0][0]
 
 
 # --- writing and reading -------------------------------------------------------------
@@ -318,14 +509,6 @@ def test_round_trip(tmp_path: Path, storage: str) -> None:
         assert {m.topic for m in bag.messages(["/plan"])} == {"/plan"}
 
 
-def test_metadata_yaml_is_jazzys_layout(tmp_path: Path) -> None:
-    with BagWriter(tmp_path / "jazzy") as w:
-        w.add_topic("/chatter", STRING, offered_qos=[DISCOVERED], type_hash=HASHES[STRING])
-        for i in range(3):
-            w.write("/chatter", string(str(i)), T0 + 10_000_000 * i)
-    assert (tmp_path / "jazzy" / "metadata.yaml").read_text() == JAZZY_METADATA
-
-
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_rosbags_reads_it_as_version_9(tmp_path: Path, storage: str) -> None:
     make_bag(tmp_path / "bag", storage)
@@ -339,57 +522,6 @@ def test_rosbags_reads_it_as_version_9(tmp_path: Path, storage: str) -> None:
         assert reader.message_count == 41
     info = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
     assert info["rosbag2_bagfile_information"]["version"] == 9
-
-
-def test_mcap_channels_carry_qos_and_type_hash(tmp_path: Path) -> None:
-    make_bag(tmp_path / "bag")
-    with (tmp_path / "bag" / "bag.mcap").open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        assert summary is not None
-        channels = {c.topic: c for c in summary.channels.values()}
-        assert channels["/chatter"].metadata == {
-            "offered_qos_profiles": JAZZY_QOS_TEXT,
-            "topic_type_hash": HASHES[STRING],
-        }
-        assert q.from_yaml(channels["/plan"].metadata["offered_qos_profiles"]) == [LATCHED]
-        meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        stored = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])
-        assert (stored["version"], stored["ros_distro"], stored["message_count"]) == (
-            9,
-            "jazzy",
-            41,
-        )
-        # An independent decoder reads every message from the stored schemas.
-        decoded = [(c.topic, value(c.topic, m)) for _, c, _, m in reader.iter_decoded_messages()]
-    assert len(decoded) == 41
-    assert ("/chatter", "hello 7") in decoded
-    assert ("/cmd", 0.5 * 19) in decoded
-    assert ("/plan", "map") in decoded
-
-
-def test_sqlite3_tables_are_jazzys(tmp_path: Path) -> None:
-    make_bag(tmp_path / "bag", "sqlite3")
-    con = sqlite3.connect(tmp_path / "bag" / "bag.db3")
-    try:
-        rows = con.execute(
-            "SELECT name, type, offered_qos_profiles, type_description_hash FROM topics"
-        ).fetchall()
-        assert ("/chatter", STRING, JAZZY_QOS_TEXT, HASHES[STRING]) in rows
-        assert con.execute("SELECT schema_version, ros_distro FROM schema").fetchall() == [
-            (4, "jazzy")
-        ]
-        ((version, text),) = con.execute("SELECT metadata_version, metadata FROM metadata")
-        assert version == 9
-        assert yaml.safe_load(text)["topics_with_message_count"][0]["topic_metadata"][
-            "offered_qos_profiles"
-        ] == q.to_dicts([DISCOVERED])
-        definitions = dict(
-            con.execute("SELECT topic_type, encoded_message_definition FROM message_definitions")
-        )
-        assert "MSG: std_msgs/Header" in definitions[TWIST]
-    finally:
-        con.close()
 
 
 def test_message_definitions(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -451,7 +583,7 @@ def test_disk_full_is_reported_and_aborts(tmp_path: Path, monkeypatch: pytest.Mo
     def full(*args: object) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(w._writer, "write", full)
+    monkeypatch.setattr(w._storage, "write", full)
     with pytest.raises(
         DiskFullError, match=r"^no space left on device while writing bag .*incomplete$"
     ):
@@ -532,7 +664,7 @@ def test_unknown_qos_names_read_as_unknown(tmp_path: Path) -> None:
     meta = (tmp_path / "bag" / "metadata.yaml").read_text()
     write_metadata(tmp_path / "bag", meta.replace("durability: volatile", "durability: sticky", 1))
     with BagReader(tmp_path / "bag") as bag:
-        assert bag.topics["/chatter"].offered_qos[0].durability == q.Durability.UNKNOWN
+        assert bag.topics["/chatter"].offered_qos[0].durability == QosDurability.UNKNOWN
 
 
 def test_not_a_bag_says_why(tmp_path: Path) -> None:
