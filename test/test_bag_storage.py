@@ -207,7 +207,34 @@ def test_qos_round_trip(tmp_path: Path, storage: str) -> None:
             w.add_topic(topic, STRING, offered_qos=offered)
     with BagReader(tmp_path / "bag") as bag:
         assert {t: i.offered_qos for t, i in bag.topics.items()} == profiles
-    assert qos_yaml([]) == "[]"
+    # The storage file's QoS text says what metadata.yaml says; in sqlite3 rosbags'
+    # Writer wrote that text, so this also checks our use of its dump_qos_v9.
+    if storage == "mcap":
+        with (tmp_path / "bag" / "bag.mcap").open("rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None
+        texts = {c.topic: c.metadata["offered_qos_profiles"] for c in summary.channels.values()}
+    else:
+        con = sqlite3.connect(tmp_path / "bag" / "bag.db3")
+        texts = dict(con.execute("SELECT name, offered_qos_profiles FROM topics"))
+        con.close()
+    listed = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+        for t in metadata_yaml(tmp_path / "bag")["topics_with_message_count"]
+    }
+    assert {t: yaml.safe_load(text) for t, text in texts.items()} == listed
+    assert listed["/exotic"][0] == {
+        "history": "keep_all",
+        "depth": 0,
+        "reliability": "best_effort",
+        "durability": "volatile",
+        "deadline": {"sec": 1, "nsec": 500_000_000},
+        "lifespan": {"sec": 10, "nsec": 0},
+        "liveliness": "manual_by_topic",
+        "liveliness_lease_duration": {"sec": 0, "nsec": 250_000_000},
+        "avoid_ros_namespace_conventions": True,
+    }
+    assert (texts["/none"], listed["/none"]) == ("[]", [])
 
 
 def test_recorder_request_adapts_to_offers() -> None:

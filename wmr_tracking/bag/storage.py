@@ -249,10 +249,12 @@ class _McapStorage:
 
 
 class _Sqlite3Storage:
-    """An sqlite3 file written by rosbags' Writer (version 9).
+    """An sqlite3 file written by rosbags' Writer (version 9), as rosbag2's schema 4.
 
-    rosbags names itself as the ``ros_distro``; :meth:`close` sets Jazzy's in the
-    ``schema`` table and stores the bag information of this module in ``metadata``.
+    The QoS text in ``topics`` is rosbags' YAML of the version-9 list (keys sorted: a
+    YAML mapping has no order). rosbags names itself as the ``ros_distro``; :meth:`close`
+    sets Jazzy's in the ``schema`` table and stores :func:`bag_information` in
+    ``metadata`` (rosbags' own ``metadata.yaml`` is then replaced by :class:`BagWriter`).
     """
 
     def __init__(self, directory: Path) -> None:
@@ -403,11 +405,7 @@ class BagWriter:
         except WriterError as exc:
             raise BagWriteError(f"cannot create bag {self.path}: {exc}") from None
         except (OSError, sqlite3.Error) as exc:
-            if _space_error(exc):
-                raise DiskFullError(
-                    f"no space left on device while creating bag {self.path}"
-                ) from None
-            raise BagWriteError(f"error while creating bag {self.path}: {exc}") from None
+            raise self._error(exc, "creating") from None
         self._open = True
 
     def _error(self, exc: BaseException, doing: str) -> BagWriteError:
