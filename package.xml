@@ -24,8 +24,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI), for which
-       rosdistro has no rosdep key: `pip install rosbags` (pinned in requirements.lock). -->
+  <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI; rosdistro
+       has no rosdep key for it) and `mcap` (PyPI): `pip install rosbags mcap` (pinned in
+       requirements.lock). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
