@@ -341,7 +341,7 @@ def test_metadata_yaml_has_rosbag2s_layout(tmp_path: Path, storage: str) -> None
     assert chatter == real_qos
     # And the values of ours.
     name = f"bag.{'mcap' if storage == 'mcap' else 'db3'}"
-    assert ours == ours | {
+    expected = {
         "version": 9,
         "storage_identifier": storage,
         "duration": {"nanoseconds": 20_000_500},
@@ -361,6 +361,7 @@ def test_metadata_yaml_has_rosbag2s_layout(tmp_path: Path, storage: str) -> None
         "custom_data": None,
         "ros_distro": "jazzy",
     }
+    assert {k: ours[k] for k in expected} == expected
     assert [
         (
             t["topic_metadata"]["name"],
@@ -434,14 +435,14 @@ def test_mcap_summary_has_rosbag2s_layout(tmp_path: Path) -> None:
     assert yaml.safe_load(ours["qos"]["/plan"]) == qos_as_version_9(
         real["qos"]["/test_service1/_service_event"]
     )
-    # The stored bag information is metadata.yaml's, in both.
+    # The stored bag information is metadata.yaml's, in both (that bag's file was renamed
+    # after it was recorded: only the file names differ there).
     assert ours["information"] == metadata_yaml(tmp_path / "bag")
-    assert information_as_version_9(real["information"]) == information_as_version_9(
-        metadata_yaml(REAL_MCAP)
-    ) | {
-        "relative_file_paths": real["information"]["relative_file_paths"],
-        "files": real["information"]["files"],
-    }
+    renamed = ("relative_file_paths", "files")
+    stored = {k: v for k, v in real["information"].items() if k not in renamed}
+    listed = {k: v for k, v in metadata_yaml(REAL_MCAP).items() if k not in renamed}
+    assert stored == listed
+    assert len(stored) == len(ours["information"]) - len(renamed)
 
 
 def test_mcap_is_decoded_by_an_independent_reader(tmp_path: Path) -> None:
