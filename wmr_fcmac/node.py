@@ -15,7 +15,8 @@ Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped
 ``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
 
 Faults: NaN/inf or a missing joint → zero torque for that step, with an error log;
-no odometry for ``odom_timeout`` s of wall time → zero torque, with a warning;
+no odometry for ``odom_timeout`` s of wall time → zero torque, with one warning per stall
+(and an info line when odometry comes back);
 no plan yet → no answer (the sim waits at start).
 """
 
@@ -112,6 +113,8 @@ class FcmacNode(Node):
         self.steps = 0
         self._odom_wall = time.monotonic()
         self._active = False
+        self.stalled = False
+        self.stalls = 0
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
         self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
@@ -136,7 +139,11 @@ class FcmacNode(Node):
     # ---- inputs -------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom_wall = time.monotonic()
+        now = time.monotonic()
+        if self.stalled:
+            self.stalled = False
+            self.get_logger().info(f"odometry back after {now - self._odom_wall:.2f} s")
+        self._odom_wall = now
         try:
             ns, _, _, theta, _, dtheta = msgs.odometry_state(msg)
         except ValueError as err:
@@ -230,10 +237,12 @@ class FcmacNode(Node):
         waiting_for_odom = not self._odom
         stale = time.monotonic() - self._odom_wall
         if self._active and waiting_for_odom and stale > self._options.config.odom_timeout:
-            self.get_logger().warn(
-                f"odometry stale for {stale:.2f} s: publishing zero torque",
-                throttle_duration_sec=2.0,
-            )
+            if not self.stalled:  # once per stall: a finished sim stays silent for good
+                self.stalled = True
+                self.stalls += 1
+                self.get_logger().warn(
+                    f"odometry stale for {stale:.2f} s: publishing zero torque until it comes back"
+                )
             # plain topic only: this answers no state, a lockstep sim must not step on it
             self.pub_tau.publish(msgs.torques(0.0, 0.0))
 

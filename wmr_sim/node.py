@@ -10,7 +10,9 @@ lockstep: publish the state at t_k, wait for the torque that answers it, integra
 t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers``
 readers are matched, and re-published every ``startup_retry`` s until answered; later,
 without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
-graph survives a controller restart).
+graph survives a controller restart). At ``t_end`` it stops stepping; raising ``t_end``
+(or setting 0) at run time resumes it, with the answer to the last state if it came
+(so the run continues as if never stopped); a ``t_end`` already passed is refused.
 realtime: step on a wall-clock (steady) timer at ``control_rate``, holding the last
 torque; a torque older than ``torque_timeout`` is replaced by zero, with a warning.
 """
@@ -105,7 +107,12 @@ class SimNode(Node):
         scenario = declared_scenario(self)
         self.model = RobotModel.from_config(scenario.robot)
         self._sim_params = ConfigParameters(self, scenario.sim, self._on_sim_change)
-        self._opt_params = ConfigParameters(self, node_options(SimNodeOptions, "sim_node"))
+        self._opt_params = ConfigParameters(
+            self,
+            node_options(SimNodeOptions, "sim_node"),
+            on_change=self._on_options_change,
+            check=self._check_options,
+        )
         cfg: SimConfig = self._sim_params.config
         self.period_ns = cfg.period_ns
         self.integrator = Integrator(self.model, self.period_ns / 1e9, cfg.substeps)
@@ -115,6 +122,8 @@ class SimNode(Node):
         self.tau = (0.0, 0.0)
         self.tau_wall = -1.0
         self.finished = False
+        # the answer to the last state, taken while finished: a resume steps with it
+        self._held: tuple[float, float] | None = None
         self._published_wall = 0.0
         self._answered_once = False
 
@@ -137,6 +146,28 @@ class SimNode(Node):
             f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, scenario "
             f"{scenario.name!r}, t_end {self.options.t_end:g} s"
         )
+
+    def _check_options(self, opts: SimNodeOptions) -> None:
+        """Refuse a t_end that a finished sim has already passed (it could not resume)."""
+        if self.finished and opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns:
+            raise ValueError(
+                f"the sim stopped at t = {self.t_ns / 1e9:g} s; to resume, set t_end > "
+                f"{self.t_ns / 1e9:g} (or 0: never stop), got {opts.t_end:g}"
+            )
+
+    def _on_options_change(self, opts: SimNodeOptions) -> None:
+        if not self.finished or (opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns):
+            return
+        self.finished = False
+        until = f"t_end = {opts.t_end:g} s" if opts.t_end > 0.0 else "no t_end"
+        self.get_logger().info(f"resuming at t = {self.t_ns / 1e9:g} s, {until}")
+        if self.options.mode != "lockstep":
+            return
+        held, self._held = self._held, None
+        if held is not None:
+            self._step(held)  # the answer that came while stopped: as if never stopped
+        else:
+            self._publish_state()  # ask again; the watchdog steps on if nobody answers
 
     def _on_sim_change(self, cfg: SimConfig) -> None:
         self.disturbance = DisturbanceStream(cfg.disturbance_amplitude, cfg.disturbance_seed)
@@ -198,6 +229,8 @@ class SimNode(Node):
             tau = (0.0, 0.0)
         if self.options.mode == "lockstep":
             self._answered_once = True
+            if self.finished:
+                self._held = tau
             self._step(tau)
         else:
             self.tau = tau
@@ -205,7 +238,7 @@ class SimNode(Node):
 
     def _on_torque_stamped(self, msg: JointState) -> None:
         ns = msgs.time_to_ns(msg.header.stamp)
-        if self.finished or ns != self.t_ns:
+        if ns != self.t_ns:
             self.ignored_answers += 1
             self.get_logger().debug(
                 f"ignoring an answer to {ns} ns, the state is at {self.t_ns} ns"
@@ -218,6 +251,9 @@ class SimNode(Node):
             self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
             tau1, tau2 = 0.0, 0.0
         self._answered_once = True
+        if self.finished:
+            self._held = (tau1, tau2)
+            return
         self._step((tau1, tau2))
 
     def _watchdog(self) -> None:

@@ -43,11 +43,32 @@ def config_dir() -> Path:
     raise FileNotFoundError(f"no {PACKAGE} config directory found; tried {tried}")
 
 
+def yaml_error(source: str, err: yaml.YAMLError) -> str:
+    """One line for a YAML error: ``source:LINE:COLUMN: problem`` (1-based, as editors count)."""
+    mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+    problem = getattr(err, "problem", None) or getattr(err, "context", None) or str(err)
+    where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else source
+    text = f"{where}: invalid YAML: {' '.join(str(problem).split())}"
+    context, start = getattr(err, "context", None), getattr(err, "context_mark", None)
+    if context and start is not None and start is not mark:
+        text += f" ({context} started at line {start.line + 1})"
+    return text
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a YAML mapping; an empty file is an empty mapping."""
+    """Read a YAML mapping; an empty file is an empty mapping.
+
+    Malformed YAML (or text that is not UTF-8) raises ``ValueError`` naming the file
+    and the line, so that every command line can print it as one line.
+    """
     file = Path(path)
     with file.open(encoding="utf-8") as stream:
-        data = yaml.safe_load(stream)
+        try:
+            data = yaml.safe_load(stream)
+        except yaml.YAMLError as err:
+            raise ValueError(yaml_error(str(file), err)) from None
+        except UnicodeDecodeError as err:
+            raise ValueError(f"{file}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -33,6 +33,7 @@ from typing import Any
 
 from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
+from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
 PACKAGE = "wmr_tracking"
@@ -364,6 +365,30 @@ def _raise_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _bad_arguments(args: argparse.Namespace) -> str | None:
+    """What is wrong with the scenario or an output path, in one line; None if nothing.
+
+    Checked before anything starts, so that a bad path costs no run.
+    """
+    from wmr_tracking.bag.storage import BagError, check_output_path
+
+    try:
+        load_scenario(args.scenario)
+        if args.json:
+            check_output(args.json, "--json")
+        if args.log_dir:
+            check_output(args.log_dir, "--log-dir", directory=True)
+        if args.record:
+            try:
+                check_output_path(args.record)
+            except BagError as err:
+                raise ValueError(f"--record: {err}") from None
+            check_output(args.record, "--record", directory=args.record.is_dir())
+    except (FileNotFoundError, ValueError) as err:
+        return str(err)
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``launch/tracking.py``; the process exit code."""
     parser = argparse.ArgumentParser(prog="tracking.py", description=__doc__.split("\n\n")[0])
@@ -373,7 +398,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--single-process", action="store_true", help="compose the four nodes in one process"
     )
-    parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
+    parser.add_argument(
+        "--t-end", type=positive_seconds, help="stop after this many seconds of sim time"
+    )
     parser.add_argument("--json", type=Path, help="write the metrics to this JSON file")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-time limit [s]")
@@ -391,6 +418,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "callbacks for seconds there)",
     )
     args = parser.parse_args(argv)
+    bad = _bad_arguments(args)
+    if bad is not None:
+        print(f"launcher: {bad}", file=sys.stderr)
+        return 2
     import tempfile
 
     # SIGTERM (e.g. from `timeout`) must run the clean-up that stops the children too

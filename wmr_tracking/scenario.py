@@ -11,13 +11,46 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import format_table, tracking_metrics
+
+
+def positive_seconds(text: str) -> float:
+    """The type of ``--t-end``: a finite number of seconds > 0 (for argparse)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
+def check_output(path: Path, option: str, directory: bool = False) -> None:
+    """Make sure ``path`` (a file, or a ``directory``) can be written, before any work.
+
+    Creates the directory that will hold it and writes a temporary file there (as root,
+    permission bits say nothing). ``ValueError`` naming ``option`` and the reason.
+    """
+    folder = path if directory else path.parent
+    if not directory and path.is_dir():
+        raise ValueError(f"{option} {path}: is a directory, expected a file")
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{option} {path}: {folder} exists and is not a directory")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise ValueError(f"{option} {path}: cannot write in {folder} ({reason})") from None
 
 
 def run_metrics(log: RunLog) -> dict[str, Any]:
@@ -58,18 +91,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("scenario", help="scenario file, or a name in config/scenarios")
     parser.add_argument("--json", type=Path, help="write the metrics to this JSON file")
     parser.add_argument("--plots", type=Path, help="write the paper's figures (PNG) here")
-    parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
+    parser.add_argument(
+        "--t-end", type=positive_seconds, help="stop after this many seconds of sim time"
+    )
     parser.add_argument(
         "--no-fuzzy",
         action="store_true",
         help="turn the fuzzy compensator off (dynamic level alone)",
     )
     args = parser.parse_args(argv)
-    if args.t_end is not None and not args.t_end > 0:
-        parser.error(f"--t-end must be > 0, got {args.t_end}")
     overrides = {"fuzzy": {"enabled": False}} if args.no_fuzzy else None
     try:
         scenario = load_scenario(args.scenario, overrides)
+        if args.json:
+            check_output(args.json, "--json")
+        if args.plots:
+            check_output(args.plots, "--plots", directory=True)
     except (FileNotFoundError, ValueError) as err:
         print(f"scenario: {err}", file=sys.stderr)
         return 2

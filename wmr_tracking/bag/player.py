@@ -5,7 +5,8 @@ receive times in the bag [ns], wall time from a monotonic clock). Each topic is 
 with rosbag2's adaptation of its recorded QoS (the recorded profile with a KEEP_LAST
 history if all recorded publishers agreed, e.g. transient local for a latched ``plan``).
 With a clock rate, ``/clock`` (rosgraph_msgs/Clock, rclcpp's ClockQoS: best effort,
-depth 1) carries the bag time ``t_0 + rate·(wall − wall_0)`` that many times a second.
+depth 1) carries the bag time ``t_0 + rate·(wall − wall_0)`` that many times a second,
+unless the bag's own ``/clock`` is played: then that is the only clock (one info line).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from wmr_tracking.bag.ros_common import (
 from wmr_tracking.bag.storage import BagReader
 
 _MAX_SLEEP_S = 0.05
+CLOCK_TOPIC = "/clock"
 _NS_PER_S = 1_000_000_000
 
 
@@ -124,7 +126,14 @@ class BagPlayer(Node):
                 cls, topic, to_rclpy_qos(offer)
             )
         self._clock_pub = None
-        if options.clock_hz > 0.0:
+        if options.clock_hz > 0.0 and CLOCK_TOPIC in classes:
+            # a second clock (bag receive time, ~1.8e9 s) beside the recorded sim time would
+            # make every use_sim_time listener see time jump back and forth
+            self.log.info(
+                f"the bag holds {CLOCK_TOPIC}: replaying its own {CLOCK_TOPIC}, "
+                "not publishing a second one"
+            )
+        elif options.clock_hz > 0.0:
             from rosgraph_msgs.msg import Clock
 
             self._clock_cls = Clock

@@ -70,6 +70,31 @@ def declared_scenario(node: Node) -> Scenario:
         raise ConfigError(f"parameter scenario: {err}") from err
 
 
+def params_file_error(args: Sequence[str]) -> str | None:
+    """What is wrong with a ``--params-file FILE`` of the ROS arguments, or None.
+
+    Checked before ``rclpy.init``, whose own error is a traceback. The file must exist
+    and be a YAML mapping.
+    """
+    ros = False
+    for i, arg in enumerate(args):
+        if arg == "--ros-args":
+            ros = True
+        elif arg == "--":
+            ros = False
+        elif ros and arg == "--params-file":
+            if i + 1 >= len(args):
+                return "--params-file needs a FILE (a YAML parameters file)"
+            path = args[i + 1]
+            if not os.path.isfile(path):
+                return f"--params-file {path}: no such file (a YAML parameters file is expected)"
+            try:
+                load_yaml(path)  # its errors name the file
+            except (OSError, ValueError) as err:
+                return f"--params-file: {err}"
+    return None
+
+
 def run_nodes(
     factory: Callable[[Context], Sequence[Node]],
     argv: Sequence[str] | None = None,
@@ -87,8 +112,13 @@ def run_nodes(
             file=sys.stderr,
         )
         return 2
+    args = list(argv) if argv is not None else sys.argv
+    bad = params_file_error(args)
+    if bad is not None:
+        print(f"error: {bad}", file=sys.stderr)
+        return 2
     context = Context()
-    rclpy.init(args=list(argv) if argv is not None else sys.argv, context=context)
+    rclpy.init(args=args, context=context)
     # rclpy installs its signal handlers only for the default context: on ours SIGTERM
     # would kill the process (exit -15), and SIGINT's KeyboardInterrupt, raised inside
     # the EventsExecutor's C++ -> Python call of a callback, surfaced as a RuntimeError

@@ -89,8 +89,20 @@ def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:
     return desc
 
 
-def from_parameter_value(name: str, raw: Any, default: Any, doc: FieldDoc) -> Any:
-    """Convert a parameter value back to the field's type, checking the documented range."""
+def variable_rows(field: dataclasses.Field[Any]) -> bool:
+    """Whether a field is a table with any number of rows, ``tuple[tuple[...], ...]``."""
+    kind = str(field.type).replace(" ", "")
+    return kind.startswith("tuple[tuple[") and kind.endswith(",...]")
+
+
+def from_parameter_value(
+    name: str, raw: Any, default: Any, doc: FieldDoc, rows: bool = False
+) -> Any:
+    """Convert a parameter value back to the field's type, checking the documented range.
+
+    With ``rows`` (a table of any number of rows, such as the waypoints) a flat list of
+    any whole number of rows is taken; the config itself decides how many it accepts.
+    """
     if isinstance(default, bool):
         if not isinstance(raw, bool):
             raise ConfigError(f"parameter {name} must be a bool, got {raw!r}")
@@ -116,13 +128,22 @@ def from_parameter_value(name: str, raw: Any, default: Any, doc: FieldDoc) -> An
         raise ConfigError(
             f"parameter {name} must be a list of {len(flat_default)} numbers, got {raw!r}"
         )
-    if len(raw) != len(flat_default):
+    width = len(_flatten(default[0])) if rows and len(default) else 0
+    if width:
+        if len(raw) == 0 or len(raw) % width:
+            raise ConfigError(
+                f"parameter {name} must hold rows of {width} numbers (flattened), got "
+                f"{len(raw)} numbers: {list(raw)!r}"
+            )
+    elif len(raw) != len(flat_default):
         raise ConfigError(
             f"parameter {name} must have {len(flat_default)} numbers, got {len(raw)}: {list(raw)!r}"
         )
     for item in raw:
         if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
             raise ConfigError(f"parameter {name} must hold finite numbers, got {list(raw)!r}")
+    if width:
+        return tuple(tuple(float(v) for v in raw[i : i + width]) for i in range(0, len(raw), width))
     return _shape_like(list(raw), default)
 
 
@@ -164,7 +185,9 @@ class ConfigParameters(Generic[C]):
                 )
             except Exception as err:  # rclpy raises several exception types here
                 raise ConfigError(f"parameter {name}: {err}") from err
-            values[field.name] = from_parameter_value(name, param.value, default, doc)
+            values[field.name] = from_parameter_value(
+                name, param.value, default, doc, variable_rows(field)
+            )
         self._defaults = defaults
         self.config: C = self._build(defaults, values)
         node.add_on_set_parameters_callback(self._on_set)
@@ -188,7 +211,7 @@ class ConfigParameters(Generic[C]):
                 if doc.read_only:
                     raise ConfigError(f"parameter {p.name} is read-only")
                 values[field.name] = from_parameter_value(
-                    p.name, p.value, getattr(self._defaults, field.name), doc
+                    p.name, p.value, getattr(self._defaults, field.name), doc, variable_rows(field)
                 )
             new = self._build(self.config, values)
             if self._check is not None:
