@@ -103,7 +103,12 @@ class FcmacNode(Node):
         self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
         self.controller = Fcmac(self._fcmac.config, self.model)
         self.state: FcmacState = self.controller.initial_state()
-        self.plan = PlanHolder(self.get_logger(), self.period_ns)
+        self.plan = PlanHolder(
+            self.get_logger(),
+            self.period_ns,
+            scenario.planner,
+            lambda: self.get_clock().now().nanoseconds,
+        )
         self._odom: dict[int, tuple[float, float]] = {}
         self._joints: dict[int, tuple[float, float]] = {}
         self._cmd: dict[int, tuple[float, float]] = {}

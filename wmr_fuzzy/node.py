@@ -58,7 +58,12 @@ class FuzzyNode(Node):
         self._fuzzy = ConfigParameters(self, scenario.fuzzy, self._on_fuzzy_change)
         self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
         self.compensator = FuzzyCompensator(self._fuzzy.config)
-        self.plan = PlanHolder(self.get_logger(), scenario.sim.period_ns)
+        self.plan = PlanHolder(
+            self.get_logger(),
+            scenario.sim.period_ns,
+            scenario.planner,
+            lambda: self.get_clock().now().nanoseconds,
+        )
         self.last_ns = -1
         self.steps = 0
         stamped = self._options.config.use_stamped

@@ -131,13 +131,14 @@ def published_plan(config: PlannerConfig, start_ns: int = 0) -> PublishedPlan:
     return PublishedPlan(t_ns, samples.x.copy(), samples.y.copy(), yaw_roundtrip(samples.theta))
 
 
-def plan_from_poses(poses: Sequence[Any]) -> PublishedPlan:
+def plan_from_poses(poses: Sequence[Any], untimed: bool = False) -> PublishedPlan:
     """The timed samples of a nav_msgs/Path's ``poses``; ``ValueError`` if it is no plan.
 
     Works on any deserialized PoseStamped (rclpy's or rosbags'): it reads only
     ``header.stamp.sec/nanosec``, ``pose.position.x/y`` and ``pose.orientation``. Checks:
     at least ``MIN_SAMPLES`` poses, finite values, non-zero quaternions, stamps that
-    strictly increase.
+    strictly increase (or, with ``untimed``, are all equal: a path to be timed by
+    ``wmr_planner.untimed.time_untimed``).
     """
     n = len(poses)
     if n < MIN_SAMPLES:
@@ -159,6 +160,8 @@ def plan_from_poses(poses: Sequence[Any]) -> PublishedPlan:
         ys[i] = p.y
         th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
     steps = np.diff(t_ns)
+    if untimed and np.all(steps == 0):
+        return PublishedPlan(t_ns, xs, ys, th)
     if np.any(steps <= 0):
         bad = int(np.argmax(steps <= 0)) + 1
         raise ValueError(

@@ -66,9 +66,13 @@ def plan_to_path(plan: PublishedPlan, frame_id: str) -> Path:
     return msg
 
 
-def path_to_plan(msg: Path) -> PublishedPlan:
-    """The timed samples of a nav_msgs/Path; ``ValueError`` if it cannot be a reference."""
-    return plan_from_poses(msg.poses)
+def path_to_plan(msg: Path, untimed: bool = False) -> PublishedPlan:
+    """The timed samples of a nav_msgs/Path; ``ValueError`` if it cannot be a reference.
+
+    With ``untimed``, a path whose poses are all stamped alike (a Nav2 planner's) is
+    returned with those equal stamps, for the caller to time.
+    """
+    return plan_from_poses(msg.poses, untimed)
 
 
 # ---- robot state --------------------------------------------------------------------

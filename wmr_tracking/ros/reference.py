@@ -7,12 +7,16 @@ step looks its reference up instead of evaluating splines.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from nav_msgs.msg import Path
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_planner.reference import Reference
+from wmr_planner.spline import PlannerConfig
+from wmr_planner.untimed import is_untimed, time_untimed
 from wmr_tracking.ros import msgs
 
 PLAN_QOS = QoSProfile(
@@ -24,19 +28,43 @@ RefPoint = tuple[float, float, float, float, float, float, float, float]
 
 
 class PlanHolder:
-    """Keeps the last valid reference; a bad Path is logged and the old one kept."""
+    """Keeps the last valid reference; a bad Path is logged and the old one kept.
 
-    def __init__(self, logger: RcutilsLogger, period_ns: int | None = None) -> None:
+    With ``timing`` (the planner's speed limits) and ``now_ns`` (the node's clock), a
+    Path whose poses are all stamped alike (Nav2's planner_server publishes such
+    untimed paths) is timed with the planner's speed profile from its arrival time.
+    """
+
+    def __init__(
+        self,
+        logger: RcutilsLogger,
+        period_ns: int | None = None,
+        timing: PlannerConfig | None = None,
+        now_ns: Callable[[], int] | None = None,
+    ) -> None:
         self.logger = logger
         self.period_ns = period_ns
+        self.timing = timing
+        self.now_ns = now_ns
         self.reference: Reference | None = None
         self.plans_received = 0
+        self.untimed_received = 0
         self._table: list[RefPoint] = []
 
     def on_plan(self, msg: Path) -> None:
         """Subscription callback for ``plan``."""
+        timing, now_ns = self.timing, self.now_ns
         try:
-            reference = msgs.path_to_plan(msg).reference()
+            plan = msgs.path_to_plan(msg, timing is not None and now_ns is not None)
+            if timing is not None and now_ns is not None and is_untimed(plan.t_ns):
+                arrival = now_ns()
+                plan = time_untimed(plan, timing, arrival)
+                self.untimed_received += 1
+                self.logger.info(
+                    f"timed an untimed plan of {len(msg.poses)} poses from its arrival at "
+                    f"t = {arrival / 1e9:.3f} s"
+                )
+            reference = plan.reference()
         except ValueError as err:
             keep = "keeping the previous plan" if self.reference else "no plan yet"
             self.logger.error(f"rejected plan: {err}; {keep}")

@@ -1,0 +1,190 @@
+"""Untimed paths, as Nav2's planner_server publishes them: timed on arrival, then followed.
+
+The pure part (``wmr_planner.untimed``) is tested against the polyline it fits and the
+speed limits it must keep; the graph part publishes a Nav2-shaped Path (poses 5 cm
+apart, orientations from the path direction, no stamps) into fuzzy_node and
+fcmac_node, with sim_node in lockstep and no planner_node, in this process.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rclpy.parameter import Parameter
+
+from test.test_nodes import Harness, harness, params  # noqa: F401 (harness is a fixture)
+from wmr_fcmac.node import FcmacNode
+from wmr_fuzzy.node import FuzzyNode
+from wmr_planner.reference import PublishedPlan, plan_from_poses
+from wmr_planner.untimed import fit_path, is_untimed, polyline_distance, time_untimed
+from wmr_sim.node import SimNode
+from wmr_tracking.composition import load_scenario
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.reference import PLAN_QOS
+
+PLANNER = load_scenario(None).planner
+SPACING = 0.05  # Nav2's costmap resolution [m]
+OFFSET = 0.02  # the robot starts this far to the left of the path's start [m]
+
+
+def nav2_polyline(length: float = 4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A gentle S-curve, y = 0.6 sin(x / 1.3) [m], as poses ``SPACING`` apart along it."""
+    xs = np.linspace(0.0, length, 4001)
+    ys = 0.6 * np.sin(xs / 1.3)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))])
+    q = np.append(np.arange(0.0, s[-1], SPACING), s[-1])
+    px, py = np.interp(q, s, xs), np.interp(q, s, ys)
+    # Nav2 sets each orientation from the direction to the next pose
+    heading = np.arctan2(np.diff(py), np.diff(px))
+    return px, py, np.append(heading, heading[-1])
+
+
+def nav2_path(stamp_ns: int = 0) -> PathMsg:
+    """The polyline as a nav_msgs/Path with every pose stamped ``stamp_ns`` (0: unstamped)."""
+    px, py, th = nav2_polyline()
+    plan = PublishedPlan(np.full(px.size, stamp_ns, dtype=np.int64), px, py, th)
+    return msgs.plan_to_path(plan, "map")
+
+
+def untimed_plan(stamp_ns: int = 0) -> PublishedPlan:
+    px, py, th = nav2_polyline()
+    return PublishedPlan(np.full(px.size, stamp_ns, dtype=np.int64), px, py, th)
+
+
+# ---- pure ---------------------------------------------------------------------------------
+
+
+def test_untimed_means_all_stamps_equal() -> None:
+    assert is_untimed([0, 0, 0])
+    assert is_untimed([7, 7, 7, 7])
+    assert not is_untimed([0, 1, 2])
+    assert not is_untimed([0, 0, 1])
+    assert not is_untimed([])
+
+
+@pytest.mark.parametrize("stamp", [0, 1_700_000_000_000_000_000])
+def test_untimed_path_is_timed_from_its_arrival(stamp: int) -> None:
+    px, py, _ = nav2_polyline()
+    start = 3_000_000_000
+    plan = time_untimed(untimed_plan(stamp), PLANNER, start)
+    assert plan.t_ns[0] == start
+    steps = np.diff(plan.t_ns)
+    assert np.all(steps[:-1] == round(PLANNER.sample_period * 1e9))  # the last ends at T
+    assert 0 < steps[-1] <= round(PLANNER.sample_period * 1e9)
+    ref = plan.reference()
+    t = np.linspace(ref.t0, ref.t1, 2000)
+    r = ref.evaluate(t)
+    # on the polyline, from its first pose to its last, at rest at both ends
+    assert max(polyline_distance(px, py, x, y) for x, y in zip(r.x, r.y, strict=True)) < 1e-3
+    assert math.hypot(r.x[0] - px[0], r.y[0] - py[0]) < 1e-3
+    assert math.hypot(r.x[-1] - px[-1], r.y[-1] - py[-1]) < 1e-3
+    assert abs(r.v[0]) < 1e-6 and abs(r.v[-1]) < 1e-6
+    # the planner's limits: v ≤ v_max, |v̇| ≤ a_max, |ω| ≤ omega_max; ω̇ stays smooth
+    assert r.v.max() <= PLANNER.v_max * (1 + 1e-4)
+    assert r.v.max() >= 0.99 * PLANNER.v_max  # this gentle curve does not need to slow down
+    assert np.abs(r.dv).max() <= PLANNER.a_max * (1 + 1e-3)
+    assert np.abs(r.omega).max() <= PLANNER.omega_max
+    assert np.abs(r.domega).max() < 0.2
+    # the heading is the fitted tangent: ẏ cos θ − ẋ sin θ = 0 (no sideways slip)
+    tangent = np.gradient(r.y, t) * np.cos(r.theta) - np.gradient(r.x, t) * np.sin(r.theta)
+    assert np.abs(tangent).max() < 1e-3
+
+
+def test_timed_path_keeps_its_stamps() -> None:
+    px, py, th = nav2_polyline()
+    t_ns = 5_000_000_000 + np.arange(px.size, dtype=np.int64) * 100_000_000
+    timed = PublishedPlan(t_ns, px, py, th)
+    assert time_untimed(timed, PLANNER, 0) is timed
+
+
+@pytest.mark.parametrize(
+    ("stamps", "match"),
+    [
+        ([0, 0, 1, 1, 2, 3], "pose 1 at 0 ns follows 0 ns"),
+        ([0, 1, 2, 3, 2, 5], "pose 4 at 2 ns follows 3 ns"),
+    ],
+)
+def test_partly_timed_path_is_rejected(stamps: list[int], match: str) -> None:
+    plan = PublishedPlan(
+        np.array(stamps, dtype=np.int64),
+        np.arange(6.0) * SPACING,
+        np.zeros(6),
+        np.zeros(6),
+    )
+    with pytest.raises(ValueError, match=match):
+        time_untimed(plan, PLANNER, 0)
+    with pytest.raises(ValueError, match="pose stamps must strictly increase"):
+        plan_from_poses(msgs.plan_to_path(plan, "map").poses, untimed=True)
+
+
+def test_untimed_path_needs_six_distinct_poses() -> None:
+    with pytest.raises(ValueError, match="at least 6 distinct poses, got 5"):
+        fit_path([0.0, 0.05, 0.05, 0.1, 0.15, 0.2], [0.0] * 6)
+    # equal stamps are not accepted where no timing is offered
+    with pytest.raises(ValueError, match="pose 1 at 0 ns follows 0 ns"):
+        plan_from_poses(nav2_path().poses)
+
+
+def test_jagged_grid_path_is_smoothed() -> None:
+    """A path snapped to the 5 cm grid (stair steps): the fit stays within a cell of it."""
+    px, py, _ = nav2_polyline()
+    gx, gy = np.round(px / SPACING) * SPACING, np.round(py / SPACING) * SPACING
+    path = fit_path(gx, gy)
+    u = np.linspace(0.0, path.u_max, 2000)
+    points = path.point(u)
+    assert max(polyline_distance(gx, gy, x, y) for x, y in points) < SPACING
+    # a polyline's vertices would make κ infinite; the fit keeps it near the curve's 0.36 /m
+    assert path.max_curvature < 1.0
+
+
+# ---- graph --------------------------------------------------------------------------------
+
+
+def test_nav2_path_is_followed_in_lockstep(harness: Harness, tmp_path: Path) -> None:  # noqa: F811
+    scenario = tmp_path / "nav2.yaml"
+    scenario.write_text("name: nav2\nsim: {control_rate: 100.0}\n", encoding="utf-8")
+    px, py, th = nav2_polyline()
+    duration = time_untimed(untimed_plan(), PLANNER, 0).reference().duration
+    clocked = [Parameter("use_sim_time", value=True)]
+    common = params(scenario=str(scenario))
+    sim: SimNode = harness.add(
+        SimNode(
+            harness.context,
+            parameter_overrides=common
+            + params(
+                initial_pose=[float(px[0]), float(py[0]) + OFFSET, float(th[0])],
+                t_end=duration + 1.0,
+            ),
+        )
+    )
+    fuzzy: FuzzyNode = harness.add(
+        FuzzyNode(harness.context, parameter_overrides=[*common, *clocked])
+    )
+    fcmac: FcmacNode = harness.add(
+        FcmacNode(harness.context, parameter_overrides=[*common, *clocked])
+    )
+    odom = harness.collect(Odometry, "odom")
+    pub = harness.publisher(PathMsg, "plan", PLAN_QOS)
+    harness.matched(pub)
+    pub.publish(nav2_path())
+    harness.spin_until(
+        lambda: fuzzy.plan.untimed_received == 1 and fcmac.plan.untimed_received == 1,
+        "both nodes to time the path",
+    )
+    # both timed it from the same arrival time: the sim waits for the first answer
+    assert fuzzy.plan.reference is not None and fcmac.plan.reference is not None
+    assert fuzzy.plan.reference.t0 == fcmac.plan.reference.t0 == 0.0
+    harness.spin_until(lambda: sim.finished, "the sim to reach t_end", timeout=120.0)
+    harness.spin_until(lambda: len(odom) >= sim.k, "the last odometry")
+    xy = [(m.pose.pose.position.x, m.pose.pose.position.y) for m in odom]
+    off = max(polyline_distance(px, py, x, y) for x, y in xy)
+    end = math.hypot(xy[-1][0] - px[-1], xy[-1][1] - py[-1])
+    print(f"nav2 path: {len(xy)} states, max off the path {off:.4f} m, {end:.4f} m from the goal")
+    assert off < 0.05, f"the robot left the path by {off:.4f} m"
+    assert end < 0.02, f"the robot stopped {end:.4f} m from the goal"
+    assert sim.ignored_answers == 0
