@@ -317,6 +317,9 @@ def test_sim_resumes_when_t_end_is_raised(harness: Harness) -> None:
         "the sim stopped at t = 0.005 s; to resume, set t_end > 0.005 (or 0: never stop), got 0.003"
     )
     assert sim.finished
+    # another parameter still changes while stopped (t_end stays as it was)
+    assert sim.set_parameters([Parameter("answer_timeout", value=30.0)])[0].successful
+    assert sim.finished and sim.k == 5
     # raised: it steps at once with the held answer, and goes on to the new t_end
     assert sim.set_parameters([Parameter("t_end", value=0.010)])[0].successful
     assert (sim.k, sim.finished) == (6, False)

@@ -204,6 +204,7 @@ def test_nav2_path_is_followed_in_lockstep(harness: Harness, tmp_path: Path) -> 
     off = max(polyline_distance(px, py, x, y) for x, y in xy)
     end = math.hypot(xy[-1][0] - px[-1], xy[-1][1] - py[-1])
     print(f"nav2 path: {len(xy)} states, max off the path {off:.4f} m, {end:.4f} m from the goal")
-    assert off < 0.05, f"the robot left the path by {off:.4f} m"
+    # it never gets farther from the path than it started (0.018 m), let alone 0.05 m
+    assert off < OFFSET, f"the robot left the path by {off:.4f} m"
     assert end < 0.02, f"the robot stopped {end:.4f} m from the goal"
     assert sim.ignored_answers == 0

@@ -149,7 +149,8 @@ class SimNode(Node):
 
     def _check_options(self, opts: SimNodeOptions) -> None:
         """Refuse a t_end that a finished sim has already passed (it could not resume)."""
-        if self.finished and opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns:
+        passed = opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns
+        if self.finished and passed and opts.t_end != self.options.t_end:
             raise ValueError(
                 f"the sim stopped at t = {self.t_ns / 1e9:g} s; to resume, set t_end > "
                 f"{self.t_ns / 1e9:g} (or 0: never stop), got {opts.t_end:g}"
