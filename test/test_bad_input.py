@@ -249,6 +249,8 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
             logs.append(m.msg)
 
         probe.create_subscription(Clock, "/clock", on_clock, best_effort)
+        ticks: list[String] = []
+        probe.create_subscription(String, "/tick", ticks.append, 100)
         probe.create_subscription(Log, "/rosout", on_log, 100)
         with BagReader(bag) as reader:
             player = BagPlayer(
@@ -269,7 +271,7 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
             assert probe.count_publishers("/clock") == 1
             worker.start()
             deadline = time.monotonic() + 10.0
-            while not (done.is_set() and len(got) >= len(sim_ns)) and time.monotonic() < deadline:
+            while not (done.is_set() and len(ticks) == len(sim_ns)) and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)
             worker.join(timeout=5.0)
             player.destroy_node()
@@ -278,6 +280,7 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
     finally:
         rclpy.shutdown(context=context)
     # only the bag's own clock: sim time, never the 1.8e9 s of the receive times
+    assert [m.data for m in ticks] == [str(k) for k in range(len(sim_ns))]
     assert got == sim_ns
     assert any("the bag holds /clock: replaying its own /clock" in line for line in logs)
 

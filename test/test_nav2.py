@@ -114,6 +114,15 @@ def test_untimed_path_is_timed_from_its_arrival(stamp: int) -> None:
     assert np.abs(tangent).max() < 1e-3
 
 
+def test_orientations_of_an_untimed_path_are_not_used() -> None:
+    """Some Nav2 planners leave every orientation at identity: the same reference results."""
+    plan = untimed_plan()
+    identity = PublishedPlan(plan.t_ns, plan.x, plan.y, np.zeros(plan.x.size))
+    a, b = (time_untimed(p, PLANNER, 0) for p in (plan, identity))
+    assert np.array_equal(a.t_ns, b.t_ns)
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.x, b.x)
+
+
 def test_timed_path_keeps_its_stamps() -> None:
     px, py, th = nav2_polyline()
     t_ns = 5_000_000_000 + np.arange(px.size, dtype=np.int64) * 100_000_000
@@ -178,6 +187,7 @@ def test_nav2_path_is_followed_in_lockstep(harness: Harness, tmp_path: Path) -> 
             + params(
                 initial_pose=[float(px[0]), float(py[0]) + OFFSET, float(th[0])],
                 t_end=duration + 1.0,
+                answer_timeout=60.0,  # no zero-torque step, however loaded the machine
             ),
         )
     )

@@ -2,7 +2,8 @@
 
 Subscribes ``cmd_vel`` (geometry_msgs/TwistStamped, the compensated u_c; plain Twist
 with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), ``odom``
-(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d). When the three state
+(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d; an untimed Path is timed
+on arrival, as in fuzzy_node). When the three state
 messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
 ``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
 forward_command_controller (effort) layout, and the same efforts on

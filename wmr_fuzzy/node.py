@@ -1,6 +1,8 @@
 """fuzzy_node: the fuzzy kinematic compensator on odometry, publishing cmd_vel.
 
-Subscribes ``plan`` (nav_msgs/Path, transient_local) and ``odom`` (nav_msgs/Odometry).
+Subscribes ``plan`` (nav_msgs/Path, transient_local; an untimed one, all stamps equal as
+Nav2 publishes it, is timed on arrival: ``wmr_planner.untimed``) and ``odom``
+(nav_msgs/Odometry).
 For each odometry message at time t it evaluates the reference at t, computes
 u_c = u_d + Δu (eq. 61) and publishes ``cmd_vel`` stamped t: geometry_msgs/TwistStamped
 (linear.x = v_c [m/s], angular.z = w_c [rad/s]), or Twist with ``use_stamped:=false``.
