@@ -54,21 +54,23 @@ class PlanHolder:
     def on_plan(self, msg: Path) -> None:
         """Subscription callback for ``plan``."""
         timing, now_ns = self.timing, self.now_ns
+        arrival: int | None = None
         try:
             plan = msgs.path_to_plan(msg, timing is not None and now_ns is not None)
             if timing is not None and now_ns is not None and is_untimed(plan.t_ns):
                 arrival = now_ns()
                 plan = time_untimed(plan, timing, arrival)
-                self.untimed_received += 1
-                self.logger.info(
-                    f"timed an untimed plan of {len(msg.poses)} poses from its arrival at "
-                    f"t = {arrival / 1e9:.3f} s"
-                )
             reference = plan.reference()
         except ValueError as err:
             keep = "keeping the previous plan" if self.reference else "no plan yet"
             self.logger.error(f"rejected plan: {err}; {keep}")
             return
+        if arrival is not None:
+            self.untimed_received += 1
+            self.logger.info(
+                f"timed an untimed plan of {len(msg.poses)} poses from its arrival at "
+                f"t = {arrival / 1e9:.3f} s"
+            )
         replaced = self.reference is not None
         self.reference = reference
         self.plans_received += 1
