@@ -2,7 +2,8 @@
 
 Subscribes ``cmd_vel`` (geometry_msgs/TwistStamped, the compensated u_c; plain Twist
 with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), ``odom``
-(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d). When the three state
+(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d; an untimed Path is timed
+on arrival, as in fuzzy_node). When the three state
 messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
 ``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
 forward_command_controller (effort) layout, and the same efforts on
@@ -15,7 +16,8 @@ Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped
 ``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
 
 Faults: NaN/inf or a missing joint → zero torque for that step, with an error log;
-no odometry for ``odom_timeout`` s of wall time → zero torque, with a warning;
+no odometry for ``odom_timeout`` s of wall time → zero torque, with one warning per stall
+(and an info line when odometry comes back);
 no plan yet → no answer (the sim waits at start).
 """
 
@@ -102,7 +104,12 @@ class FcmacNode(Node):
         self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
         self.controller = Fcmac(self._fcmac.config, self.model)
         self.state: FcmacState = self.controller.initial_state()
-        self.plan = PlanHolder(self.get_logger(), self.period_ns)
+        self.plan = PlanHolder(
+            self.get_logger(),
+            self.period_ns,
+            scenario.planner,
+            lambda: self.get_clock().now().nanoseconds,
+        )
         self._odom: dict[int, tuple[float, float]] = {}
         self._joints: dict[int, tuple[float, float]] = {}
         self._cmd: dict[int, tuple[float, float]] = {}
@@ -112,6 +119,8 @@ class FcmacNode(Node):
         self.steps = 0
         self._odom_wall = time.monotonic()
         self._active = False
+        self.stalled = False
+        self.stalls = 0
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
         self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
@@ -136,7 +145,11 @@ class FcmacNode(Node):
     # ---- inputs -------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom_wall = time.monotonic()
+        now = time.monotonic()
+        if self.stalled:
+            self.stalled = False
+            self.get_logger().info(f"odometry back after {now - self._odom_wall:.2f} s")
+        self._odom_wall = now
         try:
             ns, _, _, theta, _, dtheta = msgs.odometry_state(msg)
         except ValueError as err:
@@ -230,10 +243,12 @@ class FcmacNode(Node):
         waiting_for_odom = not self._odom
         stale = time.monotonic() - self._odom_wall
         if self._active and waiting_for_odom and stale > self._options.config.odom_timeout:
-            self.get_logger().warn(
-                f"odometry stale for {stale:.2f} s: publishing zero torque",
-                throttle_duration_sec=2.0,
-            )
+            if not self.stalled:  # once per stall: a finished sim stays silent for good
+                self.stalled = True
+                self.stalls += 1
+                self.get_logger().warn(
+                    f"odometry stale for {stale:.2f} s: publishing zero torque until it comes back"
+                )
             # plain topic only: this answers no state, a lockstep sim must not step on it
             self.pub_tau.publish(msgs.torques(0.0, 0.0))
 

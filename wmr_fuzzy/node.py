@@ -1,6 +1,8 @@
 """fuzzy_node: the fuzzy kinematic compensator on odometry, publishing cmd_vel.
 
-Subscribes ``plan`` (nav_msgs/Path, transient_local) and ``odom`` (nav_msgs/Odometry).
+Subscribes ``plan`` (nav_msgs/Path, transient_local; an untimed one, all stamps equal as
+Nav2 publishes it, is timed on arrival: ``wmr_planner.untimed``) and ``odom``
+(nav_msgs/Odometry).
 For each odometry message at time t it evaluates the reference at t, computes
 u_c = u_d + Δu (eq. 61) and publishes ``cmd_vel`` stamped t: geometry_msgs/TwistStamped
 (linear.x = v_c [m/s], angular.z = w_c [rad/s]), or Twist with ``use_stamped:=false``.
@@ -58,7 +60,12 @@ class FuzzyNode(Node):
         self._fuzzy = ConfigParameters(self, scenario.fuzzy, self._on_fuzzy_change)
         self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
         self.compensator = FuzzyCompensator(self._fuzzy.config)
-        self.plan = PlanHolder(self.get_logger(), scenario.sim.period_ns)
+        self.plan = PlanHolder(
+            self.get_logger(),
+            scenario.sim.period_ns,
+            scenario.planner,
+            lambda: self.get_clock().now().nanoseconds,
+        )
         self.last_ns = -1
         self.steps = 0
         stamped = self._options.config.use_stamped
