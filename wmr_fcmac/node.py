@@ -52,7 +52,7 @@ from wmr_tracking.convert import unwrap_towards
 from wmr_tracking.fields import spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
-from wmr_tracking.ros.params import ConfigParameters
+from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 
 # Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
@@ -247,6 +247,9 @@ class FcmacNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking fcmac_node``."""
+    if help_requested(argv):
+        print(node_help("fcmac_node", __doc__))
+        return 0
     return run_nodes(lambda ctx: [FcmacNode(ctx)], argv)
 
 

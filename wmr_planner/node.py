@@ -24,7 +24,7 @@ from wmr_tracking.convert import s_to_ns
 from wmr_tracking.fields import spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
-from wmr_tracking.ros.params import ConfigError, ConfigParameters
+from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
 
 PLAN_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -87,6 +87,9 @@ class PlannerNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking planner_node``."""
+    if help_requested(argv):
+        print(node_help("planner_node", __doc__))
+        return 0
     return run_nodes(lambda ctx: [PlannerNode(ctx)], argv)
 
 

@@ -37,7 +37,7 @@ from wmr_tracking import checks
 from wmr_tracking.fields import spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
-from wmr_tracking.ros.params import ConfigParameters
+from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 
 # Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
 # yet, since reliable KEEP_LAST has no flow control.
@@ -262,6 +262,9 @@ class SimNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking sim_node``."""
+    if help_requested(argv):
+        print(node_help("sim_node", __doc__))
+        return 0
     return run_nodes(lambda ctx: [SimNode(ctx)], argv)
 
 

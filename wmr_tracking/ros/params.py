@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
@@ -220,8 +221,8 @@ def parameter_table(cls: type, defaults: Any) -> str:
     return "\n".join(rows)
 
 
-def main() -> None:
-    """Print every node's parameters as Markdown (the README's tables)."""
+def node_configs() -> list[tuple[str, list[Any]]]:
+    """Each node's name and the default configs whose fields are its parameters."""
     from wmr_fcmac.node import FcmacNodeOptions
     from wmr_fuzzy.node import FuzzyNodeOptions
     from wmr_planner.node import PlannerNodeOptions
@@ -230,13 +231,56 @@ def main() -> None:
     from wmr_tracking.ros.node_main import node_options
 
     scenario = load_scenario(None)
-    nodes: list[tuple[str, list[Any]]] = [
+    return [
         ("planner_node", [scenario.planner, node_options(PlannerNodeOptions, "planner_node")]),
         ("fuzzy_node", [scenario.fuzzy, node_options(FuzzyNodeOptions, "fuzzy_node")]),
         ("fcmac_node", [scenario.fcmac, node_options(FcmacNodeOptions, "fcmac_node")]),
         ("sim_node", [scenario.sim, node_options(SimNodeOptions, "sim_node")]),
     ]
-    for name, configs in nodes:
+
+
+def help_requested(argv: Sequence[str] | None) -> bool:
+    """Whether ``-h`` or ``--help`` comes before any ``--ros-args`` (``argv`` None: sys.argv)."""
+    args = list(argv) if argv is not None else sys.argv[1:]
+    before = args[: args.index("--ros-args")] if "--ros-args" in args else args
+    return "-h" in before or "--help" in before
+
+
+def node_help(name: str, summary: str | None = None) -> str:
+    """A node's ``--help``: usage, ``summary`` (its first line) and every parameter."""
+    from wmr_tracking.config import config_dir
+
+    configs = dict(node_configs())[name]
+    lines = [f"usage: {name} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]", ""]
+    if summary:
+        lines += [summary.strip().splitlines()[0], ""]
+    lines += [
+        f"parameters (defaults from {config_dir()}; a scenario overrides them, -p overrides both):",
+        "  scenario = ''  read-only",
+        "      scenario file (path, or name in config/scenarios); empty: the defaults",
+        "  use_sim_time = False",
+        "      rclpy's: take the time from /clock (the launcher sets it on every node but sim_node)",
+    ]
+    for cfg in configs:
+        for f in dataclasses.fields(type(cfg)):
+            value = getattr(cfg, f.name)
+            if not _is_exposed(value):
+                continue
+            doc = field_doc(f)
+            head = [f"  {f.name} = {to_parameter_value(value)!r}"]
+            if doc.unit:
+                head.append(f"[{doc.unit}]")
+            if doc.low is not None or doc.high is not None:
+                head.append(f"in [{doc.low}, {doc.high}]")
+            if doc.read_only:
+                head.append("read-only")
+            lines += ["  ".join(head), f"      {doc.doc}"]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    """Print every node's parameters as Markdown (the README's tables)."""
+    for name, configs in node_configs():
         print(f"#### {name}\n")
         print("Every node also has `scenario` (read-only; a file or a name in config/scenarios).\n")
         for cfg in configs:
