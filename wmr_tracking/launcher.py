@@ -42,22 +42,50 @@ RECORDER = "bag_record"
 RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
 
 
-def resolve_executable(name: str) -> Path:
-    """``<prefix>/lib/wmr_tracking/<name>``, found the way ``ros2 run`` finds it."""
+def package_prefix() -> Path:
+    """The prefix wmr_tracking is installed in (FileNotFoundError, in one line, if none).
+
+    Found through ``AMENT_PREFIX_PATH`` as ``ros2 run`` finds it, else this interpreter's
+    own prefix if its ament index has the package (the venv's ``pip install``, which sets
+    no ``AMENT_PREFIX_PATH``).
+    """
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-    try:
-        prefix = get_package_prefix(PACKAGE)
-    except (PackageNotFoundError, ValueError) as err:
-        raise FileNotFoundError(
-            f"{PACKAGE} is not installed in AMENT_PREFIX_PATH "
-            f"({os.environ.get('AMENT_PREFIX_PATH', '')!r}): run `make install` "
-            "(or colcon build and source install/setup.sh)"
-        ) from err
-    path = Path(prefix) / "lib" / PACKAGE / name
+    search = os.environ.get("AMENT_PREFIX_PATH", "")
+    if search:
+        with contextlib.suppress(PackageNotFoundError, ValueError):
+            return Path(get_package_prefix(PACKAGE))
+    if (Path(sys.prefix) / "share/ament_index/resource_index/packages" / PACKAGE).is_file():
+        return Path(sys.prefix)
+    raise FileNotFoundError(
+        f"{PACKAGE} is installed neither in AMENT_PREFIX_PATH ({search!r}) nor in "
+        f"{sys.prefix}: run `make install`, or set AMENT_PREFIX_PATH to its install prefix "
+        "(colcon: source install/setup.sh)"
+    )
+
+
+def resolve_executable(name: str) -> Path:
+    """``<prefix>/lib/wmr_tracking/<name>``, found the way ``ros2 run`` finds it."""
+    path = package_prefix() / "lib" / PACKAGE / name
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f"{path} is missing or not executable")
     return path
+
+
+def child_environment() -> dict[str, str]:
+    """The children's environment: the launcher's, with the package's prefix in front.
+
+    ``AMENT_PREFIX_PATH`` gets the prefix first (the children find their config and the
+    ament index through it); discovery stays on this machine unless the user chose
+    otherwise.
+    """
+    env = dict(os.environ)
+    prefix = str(package_prefix())
+    search = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if prefix not in search:
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix, *search])
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
 
 
 def scenario_end(scenario: Scenario, t_end: float | None) -> float:
@@ -137,7 +165,7 @@ class Children:
             popen = subprocess.Popen(
                 [sys.executable, "-c", _DIE_WITH_PARENT, *args],
                 stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                start_new_session=True,
+                start_new_session=True, env=child_environment(),
             )  # fmt: skip
         self.children.append(Child(name, popen, log))
 

@@ -259,7 +259,7 @@ def node_help(name: str, summary: str | None = None) -> str:
         "  scenario = ''  read-only",
         "      scenario file (path, or name in config/scenarios); empty: the defaults",
         "  use_sim_time = False",
-        "      rclpy's: take the time from /clock (the launcher sets it on every node but sim_node)",
+        "      rclpy's: the time is /clock's (the launcher sets it on every node but sim_node)",
     ]
     for cfg in configs:
         for f in dataclasses.fields(type(cfg)):
