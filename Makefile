@@ -25,7 +25,8 @@ $(STAMP): requirements.lock
 venv: $(STAMP)
 
 # A real (non-editable) install: it places the ament index marker, share/wmr_tracking
-# and the executables in lib/wmr_tracking, as `ros2 run` expects.
+# and the executables in lib/wmr_tracking, as `ros2 run` expects. They run the venv's
+# Python beside them (their sh header finds .venv/bin/python3), activated or not.
 install: $(STAMP)
 	$(BIN)/pip install -q --no-deps --no-build-isolation --force-reinstall .
 

@@ -8,7 +8,10 @@ PACKAGE = "wmr_tracking"
 
 # Every executable `ros2 run wmr_tracking <name>` finds. Each is a small launcher in
 # scripts/, installed to lib/wmr_tracking through data_files: pip ignores setup.cfg's
-# install_scripts, so console_scripts alone would land only in bin/.
+# install_scripts, so console_scripts alone would land only in bin/. pip and colcon copy
+# (or, with --symlink-install, link) data_files as they are, so no shebang is rewritten:
+# each script's sh header runs <prefix>/bin/python3 when the prefix has one (a venv), else
+# the python3 on PATH (a colcon install on a stock Jazzy).
 EXECUTABLES = sorted(glob("scripts/*"))
 
 setup(

@@ -6,8 +6,8 @@ activated, and from a colcon install with the interpreter colcon gives them.
 
 from __future__ import annotations
 
-import dataclasses
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -105,15 +105,14 @@ def test_each_installed_executable_answers_help_without_the_venv(name: str) -> N
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.startswith(f"usage: {name} "), done.stdout
     if name in NODES:
-        from wmr_tracking.ros.params import node_configs
+        from wmr_tracking.ros.params import node_configs, parameter_table
 
-        shown = 0
-        for cfg in dict(node_configs())[name]:
-            for f in dataclasses.fields(cfg):
-                if not isinstance(getattr(cfg, f.name), dict):
-                    assert f"\n  {f.name} = " in done.stdout, f.name
-                    shown += 1
-        assert shown >= 4
+        # the parameters of the README's tables, every one
+        tables = "\n".join(parameter_table(type(c), c) for c in dict(node_configs())[name])
+        names = re.findall(r"^\| `(\w+)` \|", tables, re.M)
+        assert len(names) >= 4
+        for param in names:
+            assert f"\n  {param} = " in done.stdout, param
         assert "\n  scenario = ''  read-only\n" in done.stdout
         assert "\n  use_sim_time = False\n" in done.stdout
 
