@@ -229,8 +229,8 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
     t0 = 1_800_000_000_000_000_000  # receive times: wall clock
     sim_ns = [k * 10 * MS for k in range(20)]  # the recorded /clock: sim time from 0
     with BagWriter(bag) as w:
-        w.add_topic("/clock", "rosgraph_msgs/msg/Clock", offered_qos=[q.QosProfile()])
-        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.QosProfile()])
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock", offered_qos=[q.DEFAULT_QOS])
+        w.add_topic("/tick", "std_msgs/msg/String", offered_qos=[q.DEFAULT_QOS])
         for k, ns in enumerate(sim_ns):
             w.write("/clock", serialize_message(msgs.clock(ns)), t0 + ns)
             w.write("/tick", serialize_message(String(data=str(k))), t0 + ns + 1)
