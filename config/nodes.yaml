@@ -14,13 +14,14 @@ fcmac_node:
   diagnostics_every: 10     # publish the diagnostics every N control steps
 sim_node:
   mode: lockstep            # lockstep: step when the torque answering the last state arrives;
-                            # realtime: step on a wall-clock timer, holding the last torque
+                            # realtime: step on a wall-clock timer, holding the newest answer
   lockstep_input: stamped   # lockstep answers: stamped (wheel_torques_stamped, matched to the
                             # state by its stamp) or plain (wheel_torques, the next message)
   t_end: 0.0                # [s] stop stepping at this sim time (0: never)
-  torque_timeout: 0.1       # [s] wall time: in realtime, an older torque is replaced by zero
+  torque_timeout: 0.5       # [s] wall time: in realtime, without an answer within max_lag the sim steps on with zero torque
+  max_lag: 0.02             # [s] sim time: in realtime, an older answer is not applied, the tick waits (fig9_a diverges from 0.04)
   answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque
-  wait_for_subscribers: [0, 0]  # lockstep: hold the first state until (odom, joint_states) have this many readers
+  wait_for_subscribers: [0, 0]  # hold the first state until (odom, joint_states) have this many readers
   startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
   frame_id: odom
   child_frame_id: base_link

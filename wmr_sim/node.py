@@ -1,8 +1,9 @@
 """sim_node: integrates the robot and publishes /clock, odom and joint_states.
 
-Subscribes ``wheel_torques`` (std_msgs/Float64MultiArray [left, right] N m) and, in
-lockstep, ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
-state they answer; an answer to any other state is ignored). Publishes
+Subscribes ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
+state they answer; in lockstep an answer to any other state is ignored), or, in lockstep
+with ``lockstep_input:=plain``, ``wheel_torques`` (std_msgs/Float64MultiArray [left,
+right] N m). Publishes
 ``odom`` (nav_msgs/Odometry of Q_r, odom -> base_link), ``joint_states`` (both wheels:
 position, velocity, and the effort applied over the last step) and ``/clock``.
 
@@ -11,8 +12,13 @@ t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers
 readers are matched, and re-published every ``startup_retry`` s until answered; later,
 without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
 graph survives a controller restart).
-realtime: step on a wall-clock (steady) timer at ``control_rate``, holding the last
-torque; a torque older than ``torque_timeout`` is replaced by zero, with a warning.
+realtime: the same start (the first state held until it is answered), then a step on
+every tick of a wall-clock (steady) timer at ``control_rate``, with the newest answer
+on ``wheel_torques_stamped`` held. An answer more than ``max_lag`` s of sim time behind
+the state is not applied: the tick waits (sim time stands still); after
+``torque_timeout`` s without a newer answer the sim steps on with zero torque, with a
+warning. A late tick is one step, not a catch-up: sim time falls behind the wall clock
+and stays on the control grid (``wmr_sim.realtime``; the counts are logged at t_end).
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel, SimConfig
+from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking import checks
 from wmr_tracking.fields import spec
 from wmr_tracking.ros import msgs
@@ -58,10 +65,16 @@ class SimNodeOptions:
     )
     t_end: float = spec("stop stepping at this sim time; 0: never", "s", low=0.0, high=1e9)
     torque_timeout: float = spec(
-        "realtime: wall time after which the last torque is replaced by zero",
+        "realtime: wall time without an answer within max_lag before stepping with zero torque",
         "s",
         low=1e-3,
         high=3600.0,
+    )
+    max_lag: float = spec(
+        "realtime: the oldest answer applied, in sim time behind the state; older: the tick waits",
+        "s",
+        low=0.0,
+        high=10.0,
     )
     answer_timeout: float = spec(
         "lockstep: wall time without an answer before stepping with zero torque",
@@ -70,7 +83,7 @@ class SimNodeOptions:
         high=3600.0,
     )
     wait_for_subscribers: tuple[float, float] = spec(
-        "lockstep: publish the first state only when odom and joint_states have at least "
+        "publish the first state only when odom and joint_states have at least "
         "this many subscribers, (odom, joint_states) (the launcher counts its observer too)"
     )
     startup_retry: float = spec(
@@ -86,6 +99,7 @@ class SimNodeOptions:
         checks.one_of("lockstep_input", self.lockstep_input, LOCKSTEP_INPUTS)
         checks.nonnegative("t_end", self.t_end)
         checks.positive("torque_timeout", self.torque_timeout)
+        checks.nonnegative("max_lag", self.max_lag)
         checks.positive("answer_timeout", self.answer_timeout)
         checks.positive("startup_retry", self.startup_retry)
         wait = checks.vector("wait_for_subscribers", self.wait_for_subscribers, 2)
@@ -113,7 +127,11 @@ class SimNode(Node):
         self.state: PlantState = cfg.initial_state()
         self.k = 0
         self.tau = (0.0, 0.0)
-        self.tau_wall = -1.0
+        # realtime: the newest answer (the state index it answers, its torque, its arrival)
+        self._answer_k = -1
+        self._answer_tau = (0.0, 0.0)
+        self._answer_wall = 0.0
+        self.realtime = RealtimeStats(self.period_ns)
         self.finished = False
         self._published_wall = 0.0
         self._answered_once = False
@@ -121,7 +139,7 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", 10)
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
-        if self.options.mode == "lockstep" and self.options.lockstep_input == "stamped":
+        if self.options.mode == "realtime" or self.options.lockstep_input == "stamped":
             self.create_subscription(
                 JointState, "wheel_torques_stamped", self._on_torque_stamped, STATE_QOS
             )
@@ -129,9 +147,8 @@ class SimNode(Node):
             self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
         self.ignored_answers = 0
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.options.mode == "lockstep":
-            self.create_timer(0.05, self._watchdog, clock=steady)
-        else:
+        self.create_timer(0.05, self._watchdog, clock=steady)
+        if self.options.mode == "realtime":
             self.create_timer(self.period_ns / 1e9, self._realtime_tick, clock=steady)
         self.get_logger().info(
             f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, scenario "
@@ -189,6 +206,8 @@ class SimNode(Node):
         if t_end > 0.0 and self.t_ns >= round(t_end * 1e9):
             self.finished = True
             self.get_logger().info(f"reached t_end = {t_end:g} s after {self.k} steps")
+            if self.options.mode == "realtime":
+                self.get_logger().info(self.realtime.summary())
 
     def _on_torque(self, msg: Float64MultiArray) -> None:
         try:
@@ -196,15 +215,14 @@ class SimNode(Node):
         except ValueError as err:
             self.get_logger().error(f"ignoring wheel_torques: {err}; applying zero torque")
             tau = (0.0, 0.0)
-        if self.options.mode == "lockstep":
-            self._answered_once = True
-            self._step(tau)
-        else:
-            self.tau = tau
-            self.tau_wall = time.monotonic()
+        self._answered_once = True
+        self._step(tau)
 
     def _on_torque_stamped(self, msg: JointState) -> None:
         ns = msgs.time_to_ns(msg.header.stamp)
+        if self.options.mode == "realtime":
+            self._hold_answer(ns, msg)
+            return
         if self.finished or ns != self.t_ns:
             self.ignored_answers += 1
             self.get_logger().debug(
@@ -219,6 +237,24 @@ class SimNode(Node):
             tau1, tau2 = 0.0, 0.0
         self._answered_once = True
         self._step((tau1, tau2))
+
+    def _hold_answer(self, ns: int, msg: JointState) -> None:
+        """Realtime: hold this answer if it is newer than the held one, else ignore it.
+
+        Ignored: an answer to an earlier state (late or repeated), off the grid, or ahead.
+        """
+        k, off_grid = divmod(ns, self.period_ns)
+        if self.finished or off_grid or k > self.k or k <= self._answer_k:
+            self.ignored_answers += 1
+            return
+        names = (self.options.left_joint, self.options.right_joint)
+        try:
+            _, tau1, tau2 = msgs.stamped_torque_values(msg, names)
+        except ValueError as err:
+            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
+            tau1, tau2 = 0.0, 0.0
+        self._answer_k, self._answer_tau, self._answer_wall = k, (tau1, tau2), time.monotonic()
+        self._answered_once = True
 
     def _watchdog(self) -> None:
         if self.finished:
@@ -241,7 +277,7 @@ class SimNode(Node):
                     throttle_duration_sec=5.0,
                 )
                 self._publish_state()
-        elif waited >= self.options.answer_timeout:
+        elif self.options.mode == "lockstep" and waited >= self.options.answer_timeout:
             self.get_logger().warn(
                 f"no wheel_torques for {waited:.2f} s at t = {self.t_ns / 1e9:.3f} s: "
                 "stepping with zero torque",
@@ -250,14 +286,28 @@ class SimNode(Node):
             self._step((0.0, 0.0))
 
     def _realtime_tick(self) -> None:
-        tau = self.tau
-        if self.tau_wall < 0 or time.monotonic() - self.tau_wall > self.options.torque_timeout:
-            if self.tau_wall >= 0:
-                self.get_logger().warn(
-                    "wheel_torques is stale: applying zero torque", throttle_duration_sec=2.0
-                )
-            tau = (0.0, 0.0)
-        self._step(tau)
+        if self.finished or not self._answered_once:
+            return  # the watchdog holds and re-publishes the first state until it is answered
+        now = time.monotonic()
+        lag = self.k - self._answer_k
+        max_lag = max_lag_steps(self.options.max_lag, self.period_ns)
+        action = tick_action(lag, max_lag, now - self._answer_wall, self.options.torque_timeout)
+        self.realtime.tick(now, action, lag)
+        if action is TickAction.APPLY:
+            self._step(self._answer_tau)
+        elif action is TickAction.ZERO:
+            self.get_logger().warn(
+                f"no answer newer than t = {self._answer_k * self.period_ns / 1e9:.3f} s for "
+                f"{now - self._answer_wall:.2f} s: stepping with zero torque",
+                throttle_duration_sec=2.0,
+            )
+            self._step((0.0, 0.0))
+        else:
+            self.get_logger().warn(
+                f"the newest answer is {lag} steps behind t = {self.t_ns / 1e9:.3f} s (max "
+                f"{max_lag}): waiting for the controller",
+                throttle_duration_sec=2.0,
+            )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
