@@ -655,13 +655,19 @@ def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -
     assert efforts[3 * MS] == (0.0, 0.0)
 
 
-def test_sim_realtime_steps_holds_and_times_out(harness: Harness, tmp_path: Path) -> None:
-    rate = 100.0
+def test_sim_realtime_starts_on_the_answer_bounds_the_lag_and_times_out(
+    harness: Harness, tmp_path: Path
+) -> None:
+    rate, period = 100.0, 10 * MS
     sim: SimNode = harness.add(
         SimNode(
             harness.context,
             parameter_overrides=params(
-                scenario=scenario_file(tmp_path, rate), mode="realtime", torque_timeout=0.3
+                scenario=scenario_file(tmp_path, rate),
+                mode="realtime",
+                max_lag=0.03,
+                torque_timeout=0.5,
+                startup_retry=0.2,
             ),
         )
     )
@@ -671,30 +677,37 @@ def test_sim_realtime_steps_holds_and_times_out(harness: Harness, tmp_path: Path
         states.append((time.monotonic(), msgs.time_to_ns(msg.header.stamp), tuple(msg.effort)))
 
     harness.driver.create_subscription(JointState, "joint_states", on_joints, STATE_QOS)
-    pub = harness.publisher(Float64MultiArray, "wheel_torques")
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
     harness.matched(pub)
-    # it steps on its own, with zero torque, no faster than the wall clock
-    start_k, start = sim.k, time.monotonic()
+    # unanswered, it holds the first state and re-publishes it: no open-loop start
     harness.spin_for(1.0)
-    steps, wall = sim.k - start_k, time.monotonic() - start
-    assert 0.3 * rate * wall <= steps <= rate * wall + 2, (steps, wall)
-    assert all(e == (0.0, 0.0) for _, _, e in states)
-    assert not harness.log_lines("sim_node", WARN)  # no torque yet: nothing is stale
-    # one torque: held for every step until torque_timeout, then zero with a warning
-    n = len(states)
+    assert sim.k == 0
+    assert len(states) >= 2 and all(ns == 0 for _, ns, _ in states)
+    # the answer to t_0 starts the clock; held, it is applied while at most 3 steps old
+    pub.publish(msgs.stamped_torques(0, JOINTS, 1.5, -0.5))
+    harness.spin_until(lambda: sim.k == 4, "four steps")
+    harness.spin_for(0.3)
+    assert sim.k == 4  # the answer is 4 steps behind: it waits for the controller
+    harness.wait_log("sim_node", "4 steps behind t = 0.040 s (max 3): waiting", WARN)
+    efforts = {ns: e for _, ns, e in states}
+    assert [efforts[k * period] for k in range(1, 5)] == [(1.5, -0.5)] * 4
+    assert sim.realtime.lags == {0: 1, 1: 1, 2: 1, 3: 1} and sim.realtime.waits > 0
+    # an answer to a later state restarts it; late, repeated, off-grid or ahead: ignored
+    pub.publish(msgs.stamped_torques(3 * period, JOINTS, 2.0, 1.0))
+    harness.spin_until(lambda: sim.k >= 5, "step 5")
+    for stamp in (2 * period, 3 * period, 3 * period + 1, 100 * period):
+        pub.publish(msgs.stamped_torques(stamp, JOINTS, 9.0, 9.0))
+    harness.spin_until(lambda: sim.ignored_answers == 4, "the ignored answers")
+    # no newer answer for torque_timeout: it steps on with zero torque, with a warning
     sent = time.monotonic()
-    pub.publish(msgs.torques(1.5, -0.5))
-    harness.spin_for(0.8)
-    after = states[n:]
-    held = [e for _, _, e in after if e == (1.5, -0.5)]
-    assert len(held) >= 5, after
-    first_held = next(i for i, (_, _, e) in enumerate(after) if e == (1.5, -0.5))
-    run = [e for _, _, e in after[first_held:]]
-    k_end = next(i for i, e in enumerate(run) if e != (1.5, -0.5))
-    assert all(e == (0.0, 0.0) for e in run[k_end:])  # held as one block, then zero
-    late = [e for w, _, e in after if w > sent + 0.3 + 0.2]
-    assert late and all(e == (0.0, 0.0) for e in late)
-    harness.wait_log("sim_node", "wheel_torques is stale: applying zero torque", WARN)
-    # the sim's clock advances one period per step
-    ks = [ns for _, ns, _ in states]
-    assert np.all(np.diff(ks) == 10 * MS)
+    harness.wait_log("sim_node", "stepping with zero torque", WARN)
+    harness.spin_for(0.3)
+    after = [(w, ns, e) for w, ns, e in states if ns > 4 * period]
+    assert [e for _, _, e in after[:3]] == [(2.0, 1.0)] * 3
+    assert all(e in ((2.0, 1.0), (0.0, 0.0)) for _, _, e in after)
+    assert all(e == (0.0, 0.0) for w, _, e in after if w > sent + 0.5 + 0.1)
+    assert sim.realtime.zero_steps > 0
+    assert not any(e == (9.0, 9.0) for _, _, e in states)
+    # the sim's clock advances one period per step, and never jumps
+    ks = sorted({ns for _, ns, _ in states})
+    assert np.all(np.diff(ks) == period)

@@ -63,6 +63,11 @@ STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 # answering those old states would each make the sim step again: several states in
 # flight, every torque applied steps late, and the loop went unstable after a restart.
 INPUT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# The adaptive laws integrate over the sim time since the previous state stepped, which is
+# one period in lockstep, and more in realtime when newer states overtook some (integrating
+# one period per answer there delayed fig9_a's convergence by 4 s with 20 % of the states
+# skipped, and lost it with 40 %); a longer gap (a stalled graph) counts as this much [s].
+MAX_STEP_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,7 @@ class FcmacNode(Node):
         self._latest_cmd: tuple[float, float] | None = None
         self._theta: float | None = None
         self.answered_ns = -1
+        self._stepped_ns = -1  # the state the controller last stepped on
         self.steps = 0
         self._odom_wall = time.monotonic()
         self._active = False
@@ -188,9 +194,8 @@ class FcmacNode(Node):
         self._theta = theta if self._theta is None else unwrap_towards(theta, self._theta)
         ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
         obs = Observation(joints[0], joints[1], self._theta, dtheta)
-        tau, self.state, info = self.controller.step(
-            self.state, obs, ref, cmd, self.period_ns / 1e9
-        )
+        tau, self.state, info = self.controller.step(self.state, obs, ref, cmd, self._dt(ns))
+        self._stepped_ns = ns
         if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
             self._fault(f"controller produced a non-finite torque {tau}", ns)
             return
@@ -201,6 +206,12 @@ class FcmacNode(Node):
         if self.steps % self._options.config.diagnostics_every == 0:
             self._publish_diagnostics(ns, info)
         self.steps += 1
+
+    def _dt(self, ns: int) -> float:
+        """The sim time [s] the step at ``ns`` integrates over: since the last stepped state."""
+        if self._stepped_ns < 0 or ns - self._stepped_ns == self.period_ns:
+            return self.period_ns / 1e9
+        return min((ns - self._stepped_ns) / 1e9, max(MAX_STEP_S, self.period_ns / 1e9))
 
     def _forget_up_to(self, ns: int) -> None:
         self.answered_ns = ns

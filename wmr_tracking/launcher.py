@@ -35,6 +35,9 @@ from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+# The nodes' executor in realtime mode (README, Speed: measured with tools/executor_gaps.py
+# and bench/bench_realtime.py); lockstep uses the EventsExecutor.
+REALTIME_EXECUTOR = "single"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
@@ -172,10 +175,13 @@ def run_graph(
     mode: str = "lockstep",
     timeout: float = 600.0,
     log_dir: Path | None = None,
-    executor_kind: str = "events",
+    executor_kind: str | None = None,
     record: Path | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
+
+    The nodes' executor is ``executor_kind`` (events or single); by default the
+    EventsExecutor in lockstep, ``REALTIME_EXECUTOR`` in realtime.
 
     With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
     exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
@@ -192,6 +198,8 @@ def run_graph(
     from wmr_tracking.ros.reference import PLAN_QOS
 
     localhost_default()
+    if executor_kind is None:
+        executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
     scenario_path = str(resolve_scenario(scenario_arg))
     scenario = load_scenario(scenario_path)
     end = scenario_end(scenario, t_end)
@@ -402,7 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results, _ = run_graph(
             args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
             timeout=args.timeout, log_dir=log_dir,
-            executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
+            executor_kind=args.executor,
             record=args.record,
         )  # fmt: skip
     except KeyboardInterrupt:
