@@ -18,7 +18,7 @@ sim_node:
   lockstep_input: stamped   # lockstep answers: stamped (wheel_torques_stamped, matched to the
                             # state by its stamp) or plain (wheel_torques, the next message)
   t_end: 0.0                # [s] stop stepping at this sim time (0: never)
-  torque_timeout: 0.5       # [s] wall time: in realtime, without an answer within max_lag the sim steps on with zero torque
+  torque_timeout: 1.0       # [s] wall time: in realtime, without an answer within max_lag the sim steps on with zero torque
   max_lag: 0.02             # [s] sim time: in realtime, an older answer is not applied, the tick waits (fig9_a diverges from 0.04)
   answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque
   wait_for_subscribers: [0, 0]  # hold the first state until (odom, joint_states) have this many readers
