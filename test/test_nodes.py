@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray
 
 from test.rosgraph import fresh_domain
 from wmr_fcmac.controller import Fcmac, FcmacState, Observation, PlanPoint
-from wmr_fcmac.node import FcmacNode
+from wmr_fcmac.node import MAX_STEP_S, FcmacNode
 from wmr_fuzzy.compensator import FuzzyCompensator
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.node import PlannerNode
@@ -711,3 +711,29 @@ def test_sim_realtime_starts_on_the_answer_bounds_the_lag_and_times_out(
     # the sim's clock advances one period per step, and never jumps
     ks = sorted({ns for _, ns, _ in states})
     assert np.all(np.diff(ks) == period)
+
+
+def test_fcmac_integrates_over_the_sim_time_since_its_last_step(harness: Harness) -> None:
+    """States 2 and 3 ms never come (in realtime newer states overtake some): the step at
+    4 ms integrates the adaptive laws over 3 ms; a gap of 500 ms counts as MAX_STEP_S."""
+    rig = FcmacRig(harness)
+    sent = (0, MS, 4 * MS, 504 * MS)
+    for ns in sent:
+        rig.send(ns)
+    ctl, node = rig.node.controller, rig.node
+
+    def replay(dts: tuple[float, ...]) -> FcmacState:
+        state = ctl.initial_state()
+        for ns, dt in zip(sent, dts, strict=True):
+            r = node.plan.at(ns)
+            assert r is not None
+            ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
+            o, j, _ = rig.inputs(ns)
+            _, _, _, theta, _, dtheta = msgs.odometry_state(o)
+            _, phi1, dphi1 = msgs.joint_position_velocity(j, JOINTS[0])
+            obs = Observation(phi1, dphi1, theta, dtheta)
+            _, state, _ = ctl.step(state, obs, ref, (0.5, 0.0), dt)
+        return state
+
+    assert node.state == replay((1e-3, 1e-3, 3e-3, MAX_STEP_S))
+    assert node.state != replay((1e-3, 1e-3, 1e-3, 1e-3))
