@@ -35,9 +35,11 @@ from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
-# The nodes' executor in realtime mode (README, Speed: measured with tools/executor_gaps.py
-# and bench/bench_realtime.py); lockstep uses the EventsExecutor.
-REALTIME_EXECUTOR = "single"
+# The nodes' executor in realtime mode, as in lockstep: measured (README, Speed), it drops
+# no callback (tools/executor_gaps.py) and answers the sim sooner than the
+# SingleThreadedExecutor (bench/bench_realtime.py: 82 % of the answers in time at 200 Hz
+# against 28 %).
+REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
@@ -394,9 +396,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--executor",
         choices=("events", "single"),
-        help="rclpy executor of every node: EventsExecutor (the default in lockstep, fastest) "
-        "or SingleThreaded (the default in realtime: EventsExecutor was seen to drop "
-        "callbacks for seconds there)",
+        help="rclpy executor of every node: EventsExecutor (the default, fastest) or "
+        "SingleThreaded",
     )
     args = parser.parse_args(argv)
     import tempfile
