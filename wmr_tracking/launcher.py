@@ -36,6 +36,11 @@ from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+# The nodes' executor in realtime mode, as in lockstep: measured (README, Speed), it drops
+# no callback (tools/executor_gaps.py) and answers the sim sooner than the
+# SingleThreadedExecutor (bench/bench_realtime.py: 82 % of the answers in time at 200 Hz
+# against 28 %).
+REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
@@ -201,10 +206,13 @@ def run_graph(
     mode: str = "lockstep",
     timeout: float = 600.0,
     log_dir: Path | None = None,
-    executor_kind: str = "events",
+    executor_kind: str | None = None,
     record: Path | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
+
+    The nodes' executor is ``executor_kind`` (events or single); by default the
+    EventsExecutor in lockstep, ``REALTIME_EXECUTOR`` in realtime.
 
     With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
     exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
@@ -221,6 +229,8 @@ def run_graph(
     from wmr_tracking.ros.reference import PLAN_QOS
 
     localhost_default()
+    if executor_kind is None:
+        executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
     scenario_path = str(resolve_scenario(scenario_arg))
     scenario = load_scenario(scenario_path)
     end = scenario_end(scenario, t_end)
@@ -441,9 +451,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--executor",
         choices=("events", "single"),
-        help="rclpy executor of every node: EventsExecutor (the default in lockstep, fastest) "
-        "or SingleThreaded (the default in realtime: EventsExecutor was seen to drop "
-        "callbacks for seconds there)",
+        help="rclpy executor of every node: EventsExecutor (the default, fastest) or "
+        "SingleThreaded",
     )
     args = parser.parse_args(argv)
     bad = _bad_arguments(args)
@@ -461,7 +470,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results, _ = run_graph(
             args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
             timeout=args.timeout, log_dir=log_dir,
-            executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
+            executor_kind=args.executor,
             record=args.record,
         )  # fmt: skip
     except KeyboardInterrupt:
