@@ -322,5 +322,5 @@ def test_record_refuses_a_non_empty_output_before_starting(tmp_path: Path) -> No
          "--t-end", "0.1", "--record", str(taken), "--log-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=60, env=ros_env(fresh_domain()), check=False,
     )  # fmt: skip
-    assert done.returncode == 1, done.stderr
+    assert done.returncode == 2, done.stderr
     assert "--record: output path" in done.stderr and "not empty" in done.stderr
