@@ -1,9 +1,8 @@
 #!/usr/bin/env python3
 """Launch the wmr_tracking graph for a scenario (plain Python; see wmr_tracking.launcher)."""
 
-import sys
-
-from wmr_tracking.launcher import main
+# First, before rclpy is imported: SIGINT and SIGTERM only ask the launcher to stop.
+from wmr_tracking.signals import run_entry_point
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_entry_point("wmr_tracking.launcher")

@@ -9,7 +9,11 @@ It starts planner_node, fuzzy_node, fcmac_node and sim_node, through the executa
 sim time; with ``--single-process`` it composes the four nodes on one executor. An
 observer node collects the run; at the scenario's end it prints the same metrics
 table as the headless runner, writes ``--json``, stops every child and exits 0. On
-Ctrl-C, or when a child fails, it stops every child and says which one failed and why.
+SIGINT or SIGTERM (at any moment) it stops every child and exits 0; when a child fails,
+it stops every child, says which one failed and why, and exits 1. On a terminal it
+shows its progress on stderr (sim time, steps/s; one line, rewritten once a second).
+The nodes' logs go to ``--log-dir``, or to a temporary directory that is removed
+unless the run failed.
 With ``--record BAG`` it also runs ``bag_record -a -o BAG``, subscribed to the run's
 topics before the sim starts and stopped (SIGINT: it finalizes the bag) before the
 nodes; the launcher publishes the run's identity, latched, on ``/wmr/run_info``.
@@ -22,15 +26,17 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
+from wmr_tracking import signals
 from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 
@@ -133,7 +139,9 @@ class Children:
     def start(self, name: str, args: Sequence[str]) -> None:
         """Start one child with its output in ``log_dir/<name>.log``."""
         log = self.log_dir / f"{name}.log"
-        with log.open("wb") as out:
+        # the child starts with SIGINT and SIGTERM blocked, so that one sent before its
+        # handler is in place waits for it (wmr_tracking.signals.install unblocks them)
+        with log.open("wb") as out, signals.blocked():
             popen = subprocess.Popen(
                 [sys.executable, "-c", _DIE_WITH_PARENT, *args],
                 stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
@@ -164,6 +172,72 @@ class Children:
         return {c.name: c.popen.wait() for c in chosen}
 
 
+class StopRequestedError(Exception):
+    """The run was asked to stop (SIGINT or SIGTERM) before its end."""
+
+
+def format_progress(sim_s: float, total_s: float, steps_per_s: float | None) -> str:
+    """One progress line: ``sim 12.3 s of 114.9 s (11 %), 640 steps/s``."""
+    percent = 100.0 * sim_s / total_s if total_s > 0 else 100.0
+    rate = f"{steps_per_s:,.0f} steps/s" if steps_per_s is not None else "starting"
+    return f"launcher: sim {sim_s:.1f} s of {total_s:.1f} s ({percent:.0f} %), {rate}"
+
+
+def progress_stream(stream: TextIO) -> TextIO | None:
+    """``stream`` if it is a terminal, else None (no progress in logs, pipes, files)."""
+    try:
+        return stream if stream.isatty() else None
+    except (AttributeError, ValueError):  # closed or not a real stream
+        return None
+
+
+@dataclass
+class Progress:
+    """The launcher's progress line on a terminal, rewritten at most every ``interval_s``."""
+
+    stream: TextIO
+    total_s: float
+    period_ns: int
+    interval_s: float = 1.0
+    _next: float = 0.0
+    _sample: tuple[float, int] | None = None  # (wall time, sim ns) of the last line
+    _width: int = 0
+
+    def update(self, now: float, sim_ns: int) -> None:
+        """Rewrite the line if ``interval_s`` has passed; ``sim_ns`` < 0: not stepping yet."""
+        if now < self._next:
+            return
+        self._next = now + self.interval_s
+        rate = None
+        if self._sample is not None and sim_ns >= 0 and self._sample[1] >= 0:
+            wall0, ns0 = self._sample
+            rate = (sim_ns - ns0) / self.period_ns / (now - wall0) if now > wall0 else None
+        self._sample = (now, sim_ns)
+        line = format_progress(max(sim_ns, 0) / 1e9, self.total_s, rate)
+        self.stream.write("\r" + line.ljust(self._width))
+        self.stream.flush()
+        self._width = len(line)
+
+    def close(self) -> None:
+        """Erase the line, if one was written."""
+        if self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+
+def _check(children: Children, stop: Callable[[], bool]) -> None:
+    """RuntimeError if a child exited on its own; StopRequestedError if a stop was requested."""
+    failed = children.failed()
+    if failed is not None:
+        raise RuntimeError(
+            f"{failed.name} exited with code {failed.popen.returncode}; its last output:\n"
+            f"{failed.tail()}"
+        )
+    if stop():
+        raise StopRequestedError
+
+
 def run_graph(
     scenario_arg: str,
     *,
@@ -174,14 +248,19 @@ def run_graph(
     log_dir: Path | None = None,
     executor_kind: str = "events",
     record: Path | None = None,
+    stop: Callable[[], bool] = lambda: False,
+    progress: TextIO | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
 
     With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
     exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
+    ``stop()`` is polled every 50 ms: once true, every child is stopped and ``StopRequestedError``
+    raised. With ``progress`` (a terminal), a progress line is kept there.
     """
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import try_shutdown
     from std_msgs.msg import String
 
@@ -205,13 +284,15 @@ def run_graph(
         except BagError as err:
             raise ValueError(f"--record: {err}") from None
     context = Context()
-    rclpy.init(args=[], context=context)
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
     composed: list[Any] = []
     # With four processes the launcher only observes; its own EventsExecutor was seen to
     # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe.
     executor = make_executor(executor_kind if single_process else "single", context)
+    shown = Progress(progress, end, period_ns) if progress is not None else None
     try:
+        _check(children, stop)
         observer = Observer(context)
         graph = "single process" if single_process else "four processes"
         info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
@@ -243,10 +324,14 @@ def run_graph(
                 if name == "sim_node":
                     # the sim starts the clock: first let the observer match cmd_vel
                     _spin_until(
-                        executor, lambda: observer.count_publishers("cmd_vel") > 0, children, 60.0
+                        executor,
+                        lambda: observer.count_publishers("cmd_vel") > 0,
+                        children,
+                        60.0,
+                        stop,
                     )
                     if recording:
-                        _spin_until(executor, lambda: _recording(observer), children, 60.0)
+                        _spin_until(executor, lambda: _recording(observer), children, 60.0, stop)
                 args = [sys.executable, str(resolve_executable(name))]
                 params = node_parameters(name, scenario_path, end, mode, recording)
                 children.start(name, args + ros_args(params))
@@ -259,18 +344,16 @@ def run_graph(
             if now < next_check:
                 continue
             next_check = now + 0.05
-            failed = children.failed()
-            if failed is not None:
-                raise RuntimeError(
-                    f"{failed.name} exited with code {failed.popen.returncode}; its last "
-                    f"output:\n{failed.tail()}"
-                )
+            _check(children, stop)
+            if shown is not None:
+                shown.update(now, observer.last_ns)
             if time.monotonic() - wall0 > timeout:
                 raise RuntimeError(
                     f"timed out after {timeout:g} s at sim time "
                     f"{max(observer.last_ns, 0) / 1e9:.3f} s of {end:g} s"
                 )
-        wall = time.monotonic() - wall0
+        if shown is not None:
+            shown.close()
         settle = time.monotonic() + 0.3  # let the last messages in flight arrive
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.05)
@@ -285,7 +368,8 @@ def run_graph(
         series = observer.series(scenario)
         missing = observer.missing_steps(period_ns, end_ns)
         steps = end_ns // period_ns
-        stepping = observer.last_step_wall - (observer.first_step_wall or wall0)
+        # from the state at t_0 that started the stepping to the one at the end: `steps` steps
+        wall = observer.last_step_wall - observer.start_wall
         results: dict[str, Any] = {
             "scenario": scenario.name,
             **({"bag": str(record)} if record is not None else {}),
@@ -295,15 +379,17 @@ def run_graph(
             "t_end_s": end_ns / 1e9,
             "steps": steps,
             "wall_s": wall,
-            "steps_per_s": (steps - 1) / stepping if stepping > 0 else None,
+            "steps_per_s": steps / wall if wall > 0 else None,
             "steps_missing": missing,
             **tracking_metrics(series),
             "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
         }
         return results, series
     finally:
+        if shown is not None:
+            shown.close()
         codes = children.stop_all()
-        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+        bad = {n: c for n, c in codes.items() if c != 0}
         if bad:
             print(f"launcher: children exited with {bad}", file=sys.stderr)
         for node in composed:
@@ -320,17 +406,14 @@ def _recording(node: Any) -> bool:
     )
 
 
-def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -> None:
+def _spin_until(
+    executor: Any, ready: Any, children: Children, timeout: float, stop: Callable[[], bool]
+) -> None:
     """Spin until ``ready()`` holds; RuntimeError if a child fails or ``timeout`` [s] passes."""
     deadline = time.monotonic() + timeout
     while not ready():
         executor.spin_once(timeout_sec=0.05)
-        failed = children.failed()
-        if failed is not None:
-            raise RuntimeError(
-                f"{failed.name} exited with code {failed.popen.returncode}; its last output:\n"
-                f"{failed.tail()}"
-            )
+        _check(children, stop)
         if time.monotonic() > deadline:
             raise RuntimeError(f"the graph did not come up within {timeout:g} s")
 
@@ -358,10 +441,6 @@ def compose(
         overrides = [Parameter(k, value=v) for k, v in params.items()]
         nodes.append(factories[name](context, parameter_overrides=overrides))
     return nodes
-
-
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -393,24 +472,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     import tempfile
 
-    # SIGTERM (e.g. from `timeout`) must run the clean-up that stops the children too
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="wmr-launch-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        results, _ = run_graph(
-            args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
-            timeout=args.timeout, log_dir=log_dir,
-            executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
-            record=args.record,
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        print("launcher: interrupted; stopped every node", file=sys.stderr)
-        return 130
-    except (RuntimeError, FileNotFoundError, ValueError) as err:
-        print(f"launcher: {err}\n(node logs in {log_dir})", file=sys.stderr)
-        return 1
+    with signals.stop_on_signals() as request:
+        try:
+            results, _ = run_graph(
+                args.scenario, single_process=args.single_process, t_end=args.t_end,
+                mode=args.mode, timeout=args.timeout, log_dir=log_dir,
+                executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
+                record=args.record, stop=request.is_set, progress=progress_stream(sys.stderr),
+            )  # fmt: skip
+        except StopRequestedError:
+            print(f"launcher: stopped by {request.name}; stopped every node", file=sys.stderr)
+            _remove_temporary(log_dir, args.log_dir)
+            return 0
+        except (RuntimeError, FileNotFoundError, ValueError) as err:
+            kept = any(log_dir.iterdir()) or args.log_dir is not None
+            where = f"\n(node logs in {log_dir})" if kept else ""
+            print(f"launcher: {err}{where}", file=sys.stderr)
+            if not kept:
+                _remove_temporary(log_dir, args.log_dir)
+            return 1
+    _remove_temporary(log_dir, args.log_dir)
     print(format_table(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -419,3 +502,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.record:
         print(f"bag written to {args.record}")
     return 0
+
+
+def _remove_temporary(log_dir: Path, given: Path | None) -> None:
+    """Remove the launcher's own log directory (never one the user gave with --log-dir)."""
+    if given is None:
+        shutil.rmtree(log_dir, ignore_errors=True)

@@ -44,8 +44,11 @@ class Observer(Node):
         self._raw: dict[str, list[bytes]] = {"odom": [], "joints": [], "cmd": []}
         self.tables = RunTables()
         self.last_ns = -1
-        self.first_step_wall: float | None = None  # wall time of the state at t_1
-        self.last_step_wall = 0.0  # wall time of the newest state
+        # wall time of the last receipt of the first state (the sim re-publishes it until
+        # answered, so this is where the stepping starts), and of the newest state
+        self.first_ns = -1
+        self.start_wall = 0.0
+        self.last_step_wall = 0.0
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
         self.create_subscription(Odometry, "odom", self._on_odom_raw, OBSERVER_QOS, raw=True)
         self.create_subscription(
@@ -61,8 +64,10 @@ class Observer(Node):
         self._raw["odom"].append(data)
         ns = header_stamp_ns(data)
         now = time.monotonic()
-        if ns > 0 and self.first_step_wall is None:
-            self.first_step_wall = now
+        if self.last_ns < 0:
+            self.first_ns = ns
+        if ns == self.first_ns:
+            self.start_wall = now
         if ns > self.last_ns:
             self.last_ns = ns
             self.last_step_wall = now

@@ -10,15 +10,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import threading
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
-from types import FrameType
+from collections.abc import Sequence
 from typing import Any
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from wmr_tracking.signals import run_entry_point, stop_on_signals
 
 
 def _split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str] | None]:
@@ -28,23 +24,6 @@ def _split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str] | 
         return args, None
     i = args.index("--ros-args")
     return args[:i], ["wmr_tracking_bag", *args[i:]]
-
-
-@contextmanager
-def _stop_on_signals() -> Iterator[threading.Event]:
-    """Yield an event that SIGINT or SIGTERM set while the block runs."""
-    stop = threading.Event()
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        del signum, frame
-        stop.set()
-
-    previous = {sig: signal.signal(sig, handler) for sig in _STOP_SIGNALS}
-    try:
-        yield stop
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 def _error(prog: str, text: object) -> int:
@@ -138,7 +117,7 @@ def record_main(argv: Sequence[str] | None = None) -> int:
         check_output_path(ns.output)
     except BagError as exc:
         return _error(parser.prog, exc)
-    with _stop_on_signals() as stop:
+    with stop_on_signals() as stop:
         context = Context()
         if (code := _init_ros(parser.prog, context, ros_args)) != 0:
             return code
@@ -154,7 +133,7 @@ def record_main(argv: Sequence[str] | None = None) -> int:
             )
         except BagError as exc:
             return _error(parser.prog, exc)
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except ExternalShutdownException:
             try:
                 if writer is not None:
                     writer.close()
@@ -249,7 +228,7 @@ def play_main(argv: Sequence[str] | None = None) -> int:
         reader = BagReader(ns.bag)
     except BagError as exc:
         return _error(parser.prog, exc)
-    with reader, _stop_on_signals() as stop:
+    with reader, stop_on_signals() as stop:
         if reader.message_count == 0:
             return _error(parser.prog, f"bag {ns.bag} has no messages")
         try:
@@ -274,7 +253,7 @@ def play_main(argv: Sequence[str] | None = None) -> int:
             published = player.play(lambda: stop.is_set() or not context.ok())
         except (BagError, PlayError) as exc:
             return _error(parser.prog, exc)
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except ExternalShutdownException:
             return 0
         finally:
             if player is not None:
@@ -295,4 +274,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_entry_point(__name__)

@@ -1,16 +1,14 @@
 """Start-up and shutdown shared by the four nodes.
 
 ``run_nodes`` initializes rclpy, builds the node(s), spins them on one executor and
-turns SIGINT/SIGTERM into a clean exit 0. A configuration error at start prints one
-line naming the parameter and exits 2.
+turns SIGINT/SIGTERM into a clean exit 0, at any moment (``wmr_tracking.signals``). A
+configuration error at start prints one line naming the parameter and exits 2.
 """
 
 from __future__ import annotations
 
 import os
-import signal
 import sys
-import threading
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
@@ -18,11 +16,13 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
 from wmr_tracking.composition import Scenario, load_scenario
 from wmr_tracking.config import build, config_dir, load_yaml
 from wmr_tracking.ros.params import ConfigError
+from wmr_tracking.signals import stop_on_signals
 
 T = TypeVar("T")
 
@@ -87,37 +87,37 @@ def run_nodes(
             file=sys.stderr,
         )
         return 2
-    context = Context()
-    rclpy.init(args=list(argv) if argv is not None else sys.argv, context=context)
-    # rclpy installs its signal handlers only for the default context: on ours SIGTERM
-    # would kill the process (exit -15), and SIGINT's KeyboardInterrupt, raised inside
-    # the EventsExecutor's C++ -> Python call of a callback, surfaced as a RuntimeError
-    # (exit 1). Both now only ask the spin loop below to stop.
-    stop = threading.Event()
-    previous = {
-        sig: signal.signal(sig, lambda signum, frame: stop.set())
-        for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    nodes: Sequence[Node] = ()
-    try:
+    with stop_on_signals() as stop:
+        context = Context()
+        # rclpy's own handlers would raise KeyboardInterrupt (SIGINT) inside callbacks
+        # that the EventsExecutor's C++ runs, where it aborts the process: none here.
+        rclpy.init(
+            args=list(argv) if argv is not None else sys.argv,
+            context=context,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+        nodes: Sequence[Node] = ()
+        spinner: Any = None
         try:
-            nodes = factory(context)
-        except (ConfigError, ValueError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
-        spinner = make_executor(executor, context)
-        for node in nodes:
-            spinner.add_node(node)
-        # spin_once in a loop: this build's EventsExecutor.spin() can stall without
-        # delivering (seen with a transient_local Path from another process)
-        while context.ok() and not stop.is_set():
-            spinner.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        try_shutdown(context=context)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            try:
+                nodes = factory(context)
+            except (ConfigError, ValueError) as err:
+                print(f"error: {err}", file=sys.stderr)
+                return 2
+            spinner = make_executor(executor, context)
+            for node in nodes:
+                spinner.add_node(node)
+            # spin_once in a loop: this build's EventsExecutor.spin() can stall without
+            # delivering (seen with a transient_local Path from another process)
+            while context.ok() and not stop.is_set():
+                spinner.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass
+        finally:
+            # the executor first, explicitly: its teardown calls back into Python
+            if spinner is not None:
+                spinner.shutdown(timeout_sec=1.0)
+            for node in nodes:
+                node.destroy_node()
+            try_shutdown(context=context)
     return 0
