@@ -266,7 +266,7 @@ def run_graph(
 
     from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
     from wmr_tracking.bag.storage import BagError, check_output_path
-    from wmr_tracking.observer import Observer
+    from wmr_tracking.observer import Observer, run_depth
     from wmr_tracking.ros.node_main import localhost_default, make_executor
     from wmr_tracking.ros.reference import PLAN_QOS
 
@@ -293,7 +293,7 @@ def run_graph(
     shown = Progress(progress, end, period_ns) if progress is not None else None
     try:
         _check(children, stop)
-        observer = Observer(context)
+        observer = Observer(context, depth=run_depth(end_ns // period_ns))
         graph = "single process" if single_process else "four processes"
         info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
         info.publish(

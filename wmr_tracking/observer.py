@@ -5,6 +5,12 @@ It subscribes ``odom``, ``joint_states``, ``cmd_vel``, ``plan`` and the FCMAC's
 torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1}.
 The per-step topics are taken raw and deserialized at the end, so that observing
 costs the loop as little as possible.
+
+Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
+so an observer that falls behind (the launcher's Python executor, on a busy machine)
+loses the oldest messages it has not taken once ``depth`` of them are queued. The
+launcher therefore asks for a depth that holds the whole run (``run_depth``): the
+messages are kept until the end anyway, so a deep queue costs no more memory.
 """
 
 from __future__ import annotations
@@ -25,7 +31,16 @@ from wmr_tracking.ros import msgs
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 from wmr_tracking.series import RunTables, TrackingSeries
 
-OBSERVER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+OBSERVER_DEPTH = 5000
+"""Default history depth of the per-step subscriptions [messages] (the publishers')."""
+
+
+def run_depth(steps: int) -> int:
+    """A history depth that holds every state of a run of ``steps`` steps, and then some.
+
+    The margin covers the first state, which the sim re-publishes until it is answered.
+    """
+    return max(OBSERVER_DEPTH, steps + 1000)
 
 
 def header_stamp_ns(data: bytes) -> int:
@@ -38,8 +53,14 @@ def header_stamp_ns(data: bytes) -> int:
 class Observer(Node):
     """Collects one run's messages; ``series()`` assembles them on the odometry stamps."""
 
-    def __init__(self, context: Context | None = None, name: str = "wmr_observer") -> None:
+    def __init__(
+        self,
+        context: Context | None = None,
+        name: str = "wmr_observer",
+        depth: int = OBSERVER_DEPTH,
+    ) -> None:
         super().__init__(name, context=context)
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         self.plan = PlanHolder(self.get_logger())
         self._raw: dict[str, list[bytes]] = {"odom": [], "joints": [], "cmd": []}
         self.tables = RunTables()
@@ -50,15 +71,13 @@ class Observer(Node):
         self.start_wall = 0.0
         self.last_step_wall = 0.0
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom_raw, OBSERVER_QOS, raw=True)
+        self.create_subscription(Odometry, "odom", self._on_odom_raw, qos, raw=True)
         self.create_subscription(
-            JointState, "joint_states", self._raw["joints"].append, OBSERVER_QOS, raw=True
+            JointState, "joint_states", self._raw["joints"].append, qos, raw=True
         )
-        self.create_subscription(
-            TwistStamped, "cmd_vel", self._raw["cmd"].append, OBSERVER_QOS, raw=True
-        )
-        self.create_subscription(Vector3Stamped, "fcmac/fhat", self._on_fhat, OBSERVER_QOS)
-        self.create_subscription(Vector3Stamped, "fcmac/E_hat", self._on_E, OBSERVER_QOS)
+        self.create_subscription(TwistStamped, "cmd_vel", self._raw["cmd"].append, qos, raw=True)
+        self.create_subscription(Vector3Stamped, "fcmac/fhat", self._on_fhat, qos)
+        self.create_subscription(Vector3Stamped, "fcmac/E_hat", self._on_E, qos)
 
     def _on_odom_raw(self, data: bytes) -> None:
         self._raw["odom"].append(data)
