@@ -39,8 +39,14 @@ from wmr_tracking.bag.storage import BagWriteError, BagWriter, find_message_defi
 DISCOVERY_PERIOD_S = 0.5
 """How often the graph is polled for new topics [s]."""
 
-SUBSCRIPTION_DEPTH = 1000
-"""History depth of each subscription [messages]; discovery does not carry the publishers'."""
+SUBSCRIPTION_DEPTH = 100_000
+"""History depth of each subscription [messages]; discovery does not carry the publishers'.
+
+Reliable KEEP_LAST has no flow control: a recorder that falls behind loses the oldest
+messages it has not taken beyond this depth (with 1000, ``make demo`` lost 653 of its
+11,490 steps in bursts on a loaded machine). The queue costs memory only while the
+recorder is behind; 100,000 is about a whole fig9_a run at 1 kHz.
+"""
 
 DRAIN_TIMEOUT_S = 5.0
 """Longest time spent, after a stop, taking messages the middleware already holds [s]."""

@@ -1,17 +1,22 @@
-"""The launcher's observer keeps every state of a run, however far behind it falls.
+"""The launcher's observer and the recorder keep every state, however far behind they fall.
 
 Reliable KEEP_LAST has no flow control, so a reader that does not take its messages in
-time loses the oldest ones beyond its history depth. This is what made the launcher
-report ``steps_missing 194`` for a ``make demo`` whose bag held every step: the
-observer's depth was 1000. Here a publisher (the sim's QoS) sends a run's states in a
-burst while the observer is not spun at all, the worst lag there is; then it is spun.
-In-process, on a context and domain of its own.
+time loses the oldest ones beyond its history depth. With depth 1000 on both, one
+``make demo`` had the launcher report ``steps_missing 194`` while its bag held every
+step, and another the reverse (the bag lacked 653 steps, the launcher none). Here a
+publisher (the sim's QoS) sends a run's states in a burst while the reader takes
+nothing: the observer is not spun, the recorder process is stopped (SIGSTOP); then they
+go on. The observer runs in-process, the recorder as the installed ``bag_record``; each
+on a domain of its own, the recorder bounded in time and reaped.
 """
 
 from __future__ import annotations
 
+import signal
+import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -20,8 +25,10 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from test.rosgraph import fresh_domain
+from test.rosgraph import fresh_domain, ros_process
 from wmr_sim.node import STATE_QOS
+from wmr_tracking.bag.storage import BagReader
+from wmr_tracking.launcher import resolve_executable
 from wmr_tracking.observer import Observer, run_depth
 from wmr_tracking.ros import msgs
 
@@ -29,10 +36,19 @@ STEPS = 3000
 PERIOD_NS = 5_000_000
 
 
+def state(k: int) -> Odometry:
+    return msgs.odometry(k * PERIOD_NS, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
+
+
 @pytest.fixture
-def context() -> Iterator[Context]:
+def domain() -> int:
+    return fresh_domain()
+
+
+@pytest.fixture
+def context(domain: int) -> Iterator[Context]:
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=fresh_domain())
+    rclpy.init(context=ctx, domain_id=domain)
     try:
         yield ctx
     finally:
@@ -92,3 +108,34 @@ def test_the_old_depth_lost_the_oldest_states(context: Context) -> None:
 def test_run_depth() -> None:
     assert run_depth(10) == 5000
     assert run_depth(114_900) == 115_900
+
+
+@pytest.mark.graph
+def test_recorder_stopped_during_a_burst_loses_nothing(
+    context: Context, domain: int, tmp_path: Path
+) -> None:
+    bag = tmp_path / "bag"
+    record = [sys.executable, str(resolve_executable("bag_record")), "/odom", "-o", str(bag)]
+    sim: Node = rclpy.create_node("burst_sim", context=context)
+    try:
+        pub = sim.create_publisher(Odometry, "odom", STATE_QOS)
+        with ros_process(record, domain) as recorder:
+            deadline = time.monotonic() + 30.0
+            while pub.get_subscription_count() < 1:
+                assert time.monotonic() < deadline, recorder.output()
+                time.sleep(0.02)
+            time.sleep(0.5)  # let the match settle on both sides
+            recorder.signal(signal.SIGSTOP)
+            try:
+                for k in range(STEPS + 1):
+                    pub.publish(state(k))
+                time.sleep(1.0)
+            finally:
+                recorder.signal(signal.SIGCONT)
+            time.sleep(3.0)  # it takes what its queue holds
+            recorder.signal(signal.SIGINT)
+            assert recorder.wait(30.0) == 0, recorder.output()
+    finally:
+        sim.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
+    with BagReader(bag) as reader:
+        assert reader.topics["/odom"].message_count == STEPS + 1
