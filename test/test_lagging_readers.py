@@ -22,6 +22,7 @@ import pytest
 import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -72,7 +73,8 @@ def burst(context: Context, depth: int) -> Observer:
             pub.publish(
                 msgs.odometry(k * PERIOD_NS, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
             )
-        time.sleep(1.0)  # everything delivered into the observer's history, none taken
+        # everything delivered into the observer's history (acknowledged), none taken
+        assert pub.wait_for_all_acked(Duration(seconds=20)), "the burst was not delivered"
         # spin until the newest state is taken and nothing more comes for 0.5 s
         deadline = time.monotonic() + 20.0
         quiet_until = time.monotonic() + 0.5
@@ -132,7 +134,8 @@ def test_recorder_stopped_during_a_burst_loses_nothing(
                 time.sleep(1.0)
             finally:
                 recorder.signal(signal.SIGCONT)
-            time.sleep(3.0)  # it takes what its queue holds
+            # everything delivered into its history, then it takes what its queue holds
+            assert pub.wait_for_all_acked(Duration(seconds=20)), recorder.output()
             recorder.signal(signal.SIGINT)
             assert recorder.wait(30.0) == 0, recorder.output()
     finally:

@@ -99,7 +99,8 @@ def test_run_on_a_terminal_shows_progress_and_removes_its_logs(tmp_path: Path) -
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     try:
-        args = [*LAUNCHER, "--scenario", "fig9_a_200hz", "--t-end", "4"]
+        # long enough for two progress lines while it steps, on a quiet machine too
+        args = [*LAUNCHER, "--scenario", "fig9_a_200hz", "--t-end", "10"]
         with signals.blocked():
             proc = subprocess.Popen(
                 args, env=_launcher_env(tmp_path), stdin=subprocess.DEVNULL,
