@@ -2,7 +2,8 @@
 
 Subscribes ``cmd_vel`` (geometry_msgs/TwistStamped, the compensated u_c; plain Twist
 with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), ``odom``
-(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d). When the three state
+(θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d; an untimed Path is timed
+on arrival, as in fuzzy_node). When the three state
 messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
 ``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
 forward_command_controller (effort) layout, and the same efforts on
@@ -15,7 +16,8 @@ Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped
 ``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
 
 Faults: NaN/inf or a missing joint → zero torque for that step, with an error log;
-no odometry for ``odom_timeout`` s of wall time → zero torque, with a warning;
+no odometry for ``odom_timeout`` s of wall time → zero torque, with one warning per stall
+(and an info line when odometry comes back);
 no plan yet → no answer (the sim waits at start).
 """
 
@@ -52,7 +54,7 @@ from wmr_tracking.convert import unwrap_towards
 from wmr_tracking.fields import spec
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
-from wmr_tracking.ros.params import ConfigParameters
+from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
 
 # Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
@@ -63,6 +65,11 @@ STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 # answering those old states would each make the sim step again: several states in
 # flight, every torque applied steps late, and the loop went unstable after a restart.
 INPUT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# The adaptive laws integrate over the sim time since the previous state stepped, which is
+# one period in lockstep, and more in realtime when newer states overtook some (integrating
+# one period per answer there delayed fig9_a's convergence by 4 s with 20 % of the states
+# skipped, and lost it with 40 %); a longer gap (a stalled graph) counts as this much [s].
+MAX_STEP_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -102,16 +109,24 @@ class FcmacNode(Node):
         self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
         self.controller = Fcmac(self._fcmac.config, self.model)
         self.state: FcmacState = self.controller.initial_state()
-        self.plan = PlanHolder(self.get_logger(), self.period_ns)
+        self.plan = PlanHolder(
+            self.get_logger(),
+            self.period_ns,
+            scenario.planner,
+            lambda: self.get_clock().now().nanoseconds,
+        )
         self._odom: dict[int, tuple[float, float]] = {}
         self._joints: dict[int, tuple[float, float]] = {}
         self._cmd: dict[int, tuple[float, float]] = {}
         self._latest_cmd: tuple[float, float] | None = None
         self._theta: float | None = None
         self.answered_ns = -1
+        self._stepped_ns = -1  # the state the controller last stepped on
         self.steps = 0
         self._odom_wall = time.monotonic()
         self._active = False
+        self.stalled = False
+        self.stalls = 0
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
         self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
@@ -139,7 +154,11 @@ class FcmacNode(Node):
     # ---- inputs -------------------------------------------------------------------
 
     def _on_odom(self, data: bytes) -> None:
-        self._odom_wall = time.monotonic()
+        now = time.monotonic()
+        if self.stalled:
+            self.stalled = False
+            self.get_logger().info(f"odometry back after {now - self._odom_wall:.2f} s")
+        self._odom_wall = now
         try:
             ns, _, _, theta, _, dtheta = cdr.odometry_state(data)
         except ValueError as err:
@@ -191,9 +210,8 @@ class FcmacNode(Node):
         self._theta = theta if self._theta is None else unwrap_towards(theta, self._theta)
         ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
         obs = Observation(joints[0], joints[1], self._theta, dtheta)
-        tau, self.state, info = self.controller.step(
-            self.state, obs, ref, cmd, self.period_ns / 1e9
-        )
+        tau, self.state, info = self.controller.step(self.state, obs, ref, cmd, self._dt(ns))
+        self._stepped_ns = ns
         if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
             self._fault(f"controller produced a non-finite torque {tau}", ns)
             return
@@ -204,6 +222,12 @@ class FcmacNode(Node):
         if self.steps % self._options.config.diagnostics_every == 0:
             self._publish_diagnostics(ns, info)
         self.steps += 1
+
+    def _dt(self, ns: int) -> float:
+        """The sim time [s] the step at ``ns`` integrates over: since the last stepped state."""
+        if self._stepped_ns < 0 or ns - self._stepped_ns == self.period_ns:
+            return self.period_ns / 1e9
+        return min((ns - self._stepped_ns) / 1e9, max(MAX_STEP_S, self.period_ns / 1e9))
 
     def _forget_up_to(self, ns: int) -> None:
         self.answered_ns = ns
@@ -242,10 +266,12 @@ class FcmacNode(Node):
         waiting_for_odom = not self._odom
         stale = time.monotonic() - self._odom_wall
         if self._active and waiting_for_odom and stale > self._options.config.odom_timeout:
-            self.get_logger().warn(
-                f"odometry stale for {stale:.2f} s: publishing zero torque",
-                throttle_duration_sec=2.0,
-            )
+            if not self.stalled:  # once per stall: a finished sim stays silent for good
+                self.stalled = True
+                self.stalls += 1
+                self.get_logger().warn(
+                    f"odometry stale for {stale:.2f} s: publishing zero torque until it comes back"
+                )
             # plain topic only: this answers no state, a lockstep sim must not step on it
             self.pub_tau.publish(msgs.torques(0.0, 0.0))
 
@@ -259,6 +285,9 @@ class FcmacNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking fcmac_node``."""
+    if help_requested(argv):
+        print(node_help("fcmac_node", __doc__))
+        return 0
     return run_nodes(lambda ctx: [FcmacNode(ctx)], argv)
 
 

@@ -9,7 +9,11 @@ It starts planner_node, fuzzy_node, fcmac_node and sim_node, through the executa
 sim time; with ``--single-process`` it composes the four nodes on one executor. An
 observer node collects the run; at the scenario's end it prints the same metrics
 table as the headless runner, writes ``--json``, stops every child and exits 0. On
-Ctrl-C, or when a child fails, it stops every child and says which one failed and why.
+SIGINT or SIGTERM (at any moment) it stops every child and exits 0; when a child fails,
+it stops every child, says which one failed and why, and exits 1. On a terminal it
+shows its progress on stderr (sim time, steps/s; one line, rewritten once a second).
+The nodes' logs go to ``--log-dir``, or to a temporary directory that is removed
+unless the run failed.
 With ``--record BAG`` it also runs ``bag_record -a -o BAG``, subscribed to the run's
 topics before the sim starts and stopped (SIGINT: it finalizes the bag) before the
 nodes; the launcher publishes the run's identity, latched, on ``/wmr/run_info``.
@@ -22,19 +26,27 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
+from wmr_tracking import signals
 from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
+from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+# The nodes' executor in realtime mode, as in lockstep: measured (README, Speed), it drops
+# no callback (tools/executor_gaps.py) and answers the sim sooner than the
+# SingleThreadedExecutor (bench/bench_realtime.py: 82 % of the answers in time at 200 Hz
+# against 28 %).
+REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
@@ -42,22 +54,50 @@ RECORDER = "bag_record"
 RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
 
 
-def resolve_executable(name: str) -> Path:
-    """``<prefix>/lib/wmr_tracking/<name>``, found the way ``ros2 run`` finds it."""
+def package_prefix() -> Path:
+    """The prefix wmr_tracking is installed in (FileNotFoundError, in one line, if none).
+
+    Found through ``AMENT_PREFIX_PATH`` as ``ros2 run`` finds it, else this interpreter's
+    own prefix if its ament index has the package (the venv's ``pip install``, which sets
+    no ``AMENT_PREFIX_PATH``).
+    """
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-    try:
-        prefix = get_package_prefix(PACKAGE)
-    except (PackageNotFoundError, ValueError) as err:
-        raise FileNotFoundError(
-            f"{PACKAGE} is not installed in AMENT_PREFIX_PATH "
-            f"({os.environ.get('AMENT_PREFIX_PATH', '')!r}): run `make install` "
-            "(or colcon build and source install/setup.sh)"
-        ) from err
-    path = Path(prefix) / "lib" / PACKAGE / name
+    search = os.environ.get("AMENT_PREFIX_PATH", "")
+    if search:
+        with contextlib.suppress(PackageNotFoundError, ValueError):
+            return Path(get_package_prefix(PACKAGE))
+    if (Path(sys.prefix) / "share/ament_index/resource_index/packages" / PACKAGE).is_file():
+        return Path(sys.prefix)
+    raise FileNotFoundError(
+        f"{PACKAGE} is installed neither in AMENT_PREFIX_PATH ({search!r}) nor in "
+        f"{sys.prefix}: run `make install`, or set AMENT_PREFIX_PATH to its install prefix "
+        "(colcon: source install/setup.sh)"
+    )
+
+
+def resolve_executable(name: str) -> Path:
+    """``<prefix>/lib/wmr_tracking/<name>``, found the way ``ros2 run`` finds it."""
+    path = package_prefix() / "lib" / PACKAGE / name
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f"{path} is missing or not executable")
     return path
+
+
+def child_environment() -> dict[str, str]:
+    """The children's environment: the launcher's, with the package's prefix in front.
+
+    ``AMENT_PREFIX_PATH`` gets the prefix first (the children find their config and the
+    ament index through it); discovery stays on this machine unless the user chose
+    otherwise.
+    """
+    env = dict(os.environ)
+    prefix = str(package_prefix())
+    search = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if prefix not in search:
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix, *search])
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
 
 
 def scenario_end(scenario: Scenario, t_end: float | None) -> float:
@@ -133,11 +173,13 @@ class Children:
     def start(self, name: str, args: Sequence[str]) -> None:
         """Start one child with its output in ``log_dir/<name>.log``."""
         log = self.log_dir / f"{name}.log"
-        with log.open("wb") as out:
+        # the child starts with SIGINT and SIGTERM blocked, so that one sent before its
+        # handler is in place waits for it (wmr_tracking.signals.install unblocks them)
+        with log.open("wb") as out, signals.blocked():
             popen = subprocess.Popen(
                 [sys.executable, "-c", _DIE_WITH_PARENT, *args],
                 stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                start_new_session=True,
+                start_new_session=True, env=child_environment(),
             )  # fmt: skip
         self.children.append(Child(name, popen, log))
 
@@ -164,6 +206,72 @@ class Children:
         return {c.name: c.popen.wait() for c in chosen}
 
 
+class StopRequestedError(Exception):
+    """The run was asked to stop (SIGINT or SIGTERM) before its end."""
+
+
+def format_progress(sim_s: float, total_s: float, steps_per_s: float | None) -> str:
+    """One progress line: ``sim 12.3 s of 114.9 s (11 %), 640 steps/s``."""
+    percent = 100.0 * sim_s / total_s if total_s > 0 else 100.0
+    rate = f"{steps_per_s:,.0f} steps/s" if steps_per_s is not None else "starting"
+    return f"launcher: sim {sim_s:.1f} s of {total_s:.1f} s ({percent:.0f} %), {rate}"
+
+
+def progress_stream(stream: TextIO) -> TextIO | None:
+    """``stream`` if it is a terminal, else None (no progress in logs, pipes, files)."""
+    try:
+        return stream if stream.isatty() else None
+    except (AttributeError, ValueError):  # closed or not a real stream
+        return None
+
+
+@dataclass
+class Progress:
+    """The launcher's progress line on a terminal, rewritten at most every ``interval_s``."""
+
+    stream: TextIO
+    total_s: float
+    period_ns: int
+    interval_s: float = 1.0
+    _next: float = 0.0
+    _sample: tuple[float, int] | None = None  # (wall time, sim ns) of the last line
+    _width: int = 0
+
+    def update(self, now: float, sim_ns: int) -> None:
+        """Rewrite the line if ``interval_s`` has passed; ``sim_ns`` < 0: not stepping yet."""
+        if now < self._next:
+            return
+        self._next = now + self.interval_s
+        rate = None
+        if self._sample is not None and sim_ns >= 0 and self._sample[1] >= 0:
+            wall0, ns0 = self._sample
+            rate = (sim_ns - ns0) / self.period_ns / (now - wall0) if now > wall0 else None
+        self._sample = (now, sim_ns)
+        line = format_progress(max(sim_ns, 0) / 1e9, self.total_s, rate)
+        self.stream.write("\r" + line.ljust(self._width))
+        self.stream.flush()
+        self._width = len(line)
+
+    def close(self) -> None:
+        """Erase the line, if one was written."""
+        if self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+
+def _check(children: Children, stop: Callable[[], bool]) -> None:
+    """RuntimeError if a child exited on its own; StopRequestedError if a stop was requested."""
+    failed = children.failed()
+    if failed is not None:
+        raise RuntimeError(
+            f"{failed.name} exited with code {failed.popen.returncode}; its last output:\n"
+            f"{failed.tail()}"
+        )
+    if stop():
+        raise StopRequestedError
+
+
 def run_graph(
     scenario_arg: str,
     *,
@@ -172,26 +280,36 @@ def run_graph(
     mode: str = "lockstep",
     timeout: float = 600.0,
     log_dir: Path | None = None,
-    executor_kind: str = "events",
+    executor_kind: str | None = None,
     record: Path | None = None,
+    stop: Callable[[], bool] = lambda: False,
+    progress: TextIO | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
 
+    The nodes' executor is ``executor_kind`` (events or single); by default the
+    EventsExecutor in lockstep, ``REALTIME_EXECUTOR`` in realtime.
+
     With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
     exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
+    ``stop()`` is polled every 50 ms: once true, every child is stopped and ``StopRequestedError``
+    raised. With ``progress`` (a terminal), a progress line is kept there.
     """
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import try_shutdown
     from std_msgs.msg import String
 
     from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
     from wmr_tracking.bag.storage import BagError, check_output_path
-    from wmr_tracking.observer import Observer
+    from wmr_tracking.observer import Observer, run_depth
     from wmr_tracking.ros.node_main import localhost_default, make_executor
     from wmr_tracking.ros.reference import PLAN_QOS
 
     localhost_default()
+    if executor_kind is None:
+        executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
     scenario_path = str(resolve_scenario(scenario_arg))
     scenario = load_scenario(scenario_path)
     end = scenario_end(scenario, t_end)
@@ -205,15 +323,17 @@ def run_graph(
         except BagError as err:
             raise ValueError(f"--record: {err}") from None
     context = Context()
-    rclpy.init(args=[], context=context)
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
     composed: list[Any] = []
     # With four processes the launcher only observes; its own EventsExecutor was seen to
     # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe
     # (with events, the observer moves to an EventsExecutor once the run steps: see below).
     executor = make_executor(executor_kind if single_process else "single", context)
+    shown = Progress(progress, end, period_ns) if progress is not None else None
     try:
-        observer = Observer(context)
+        _check(children, stop)
+        observer = Observer(context, depth=run_depth(end_ns // period_ns))
         graph = "single process" if single_process else "four processes"
         info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
         info.publish(
@@ -244,10 +364,14 @@ def run_graph(
                 if name == "sim_node":
                     # the sim starts the clock: first let the observer match cmd_vel
                     _spin_until(
-                        executor, lambda: observer.count_publishers("cmd_vel") > 0, children, 60.0
+                        executor,
+                        lambda: observer.count_publishers("cmd_vel") > 0,
+                        children,
+                        60.0,
+                        stop,
                     )
                     if recording:
-                        _spin_until(executor, lambda: _recording(observer), children, 60.0)
+                        _spin_until(executor, lambda: _recording(observer), children, 60.0, stop)
                 args = [sys.executable, str(resolve_executable(name))]
                 params = node_parameters(name, scenario_path, end, mode, recording)
                 children.start(name, args + ros_args(params))
@@ -269,18 +393,16 @@ def run_graph(
             if now < next_check:
                 continue
             next_check = now + 0.05
-            failed = children.failed()
-            if failed is not None:
-                raise RuntimeError(
-                    f"{failed.name} exited with code {failed.popen.returncode}; its last "
-                    f"output:\n{failed.tail()}"
-                )
+            _check(children, stop)
+            if shown is not None:
+                shown.update(now, observer.last_ns)
             if time.monotonic() - wall0 > timeout:
                 raise RuntimeError(
                     f"timed out after {timeout:g} s at sim time "
                     f"{max(observer.last_ns, 0) / 1e9:.3f} s of {end:g} s"
                 )
-        wall = time.monotonic() - wall0
+        if shown is not None:
+            shown.close()
         settle = time.monotonic() + 0.3  # let the last messages in flight arrive
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.05)
@@ -295,7 +417,8 @@ def run_graph(
         series = observer.series(scenario)
         missing = observer.missing_steps(period_ns, end_ns)
         steps = end_ns // period_ns
-        stepping = observer.last_step_wall - (observer.first_step_wall or wall0)
+        # from the state at t_0 that started the stepping to the one at the end: `steps` steps
+        wall = observer.last_step_wall - observer.start_wall
         results: dict[str, Any] = {
             "scenario": scenario.name,
             **({"bag": str(record)} if record is not None else {}),
@@ -305,15 +428,17 @@ def run_graph(
             "t_end_s": end_ns / 1e9,
             "steps": steps,
             "wall_s": wall,
-            "steps_per_s": (steps - 1) / stepping if stepping > 0 else None,
+            "steps_per_s": steps / wall if wall > 0 else None,
             "steps_missing": missing,
             **tracking_metrics(series),
             "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
         }
         return results, series
     finally:
+        if shown is not None:
+            shown.close()
         codes = children.stop_all()
-        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+        bad = {n: c for n, c in codes.items() if c != 0}
         if bad:
             print(f"launcher: children exited with {bad}", file=sys.stderr)
         for node in composed:
@@ -330,17 +455,14 @@ def _recording(node: Any) -> bool:
     )
 
 
-def _spin_until(executor: Any, ready: Any, children: Children, timeout: float) -> None:
+def _spin_until(
+    executor: Any, ready: Any, children: Children, timeout: float, stop: Callable[[], bool]
+) -> None:
     """Spin until ``ready()`` holds; RuntimeError if a child fails or ``timeout`` [s] passes."""
     deadline = time.monotonic() + timeout
     while not ready():
         executor.spin_once(timeout_sec=0.05)
-        failed = children.failed()
-        if failed is not None:
-            raise RuntimeError(
-                f"{failed.name} exited with code {failed.popen.returncode}; its last output:\n"
-                f"{failed.tail()}"
-            )
+        _check(children, stop)
         if time.monotonic() > deadline:
             raise RuntimeError(f"the graph did not come up within {timeout:g} s")
 
@@ -370,8 +492,28 @@ def compose(
     return nodes
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def _bad_arguments(args: argparse.Namespace) -> str | None:
+    """What is wrong with the scenario or an output path, in one line; None if nothing.
+
+    Checked before anything starts, so that a bad path costs no run.
+    """
+    from wmr_tracking.bag.storage import BagError, check_output_path
+
+    try:
+        load_scenario(args.scenario)
+        if args.json:
+            check_output(args.json, "--json")
+        if args.log_dir:
+            check_output(args.log_dir, "--log-dir", directory=True)
+        if args.record:
+            try:
+                check_output_path(args.record)
+            except BagError as err:
+                raise ValueError(f"--record: {err}") from None
+            check_output(args.record, "--record", directory=args.record.is_dir())
+    except (FileNotFoundError, ValueError) as err:
+        return str(err)
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -383,7 +525,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--single-process", action="store_true", help="compose the four nodes in one process"
     )
-    parser.add_argument("--t-end", type=float, help="stop after this many seconds of sim time")
+    parser.add_argument(
+        "--t-end", type=positive_seconds, help="stop after this many seconds of sim time"
+    )
     parser.add_argument("--json", type=Path, help="write the metrics to this JSON file")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-time limit [s]")
@@ -396,31 +540,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--executor",
         choices=("events", "single"),
-        help="rclpy executor of every node: EventsExecutor (the default in lockstep, fastest) "
-        "or SingleThreaded (the default in realtime: EventsExecutor was seen to drop "
-        "callbacks for seconds there)",
+        help="rclpy executor of every node: EventsExecutor (the default, fastest) or "
+        "SingleThreaded",
     )
     args = parser.parse_args(argv)
+    bad = _bad_arguments(args)
+    if bad is not None:
+        print(f"launcher: {bad}", file=sys.stderr)
+        return 2
     import tempfile
-
-    # SIGTERM (e.g. from `timeout`) must run the clean-up that stops the children too
-    signal.signal(signal.SIGTERM, _raise_interrupt)
 
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="wmr-launch-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        results, _ = run_graph(
-            args.scenario, single_process=args.single_process, t_end=args.t_end, mode=args.mode,
-            timeout=args.timeout, log_dir=log_dir,
-            executor_kind=args.executor or ("single" if args.mode == "realtime" else "events"),
-            record=args.record,
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        print("launcher: interrupted; stopped every node", file=sys.stderr)
-        return 130
-    except (RuntimeError, FileNotFoundError, ValueError) as err:
-        print(f"launcher: {err}\n(node logs in {log_dir})", file=sys.stderr)
-        return 1
+    with signals.stop_on_signals() as request:
+        try:
+            results, _ = run_graph(
+                args.scenario, single_process=args.single_process, t_end=args.t_end,
+                mode=args.mode, timeout=args.timeout, log_dir=log_dir,
+                executor_kind=args.executor,
+                record=args.record, stop=request.is_set, progress=progress_stream(sys.stderr),
+            )  # fmt: skip
+        except StopRequestedError:
+            print(f"launcher: stopped by {request.name}; stopped every node", file=sys.stderr)
+            _remove_temporary(log_dir, args.log_dir)
+            return 0
+        except (RuntimeError, FileNotFoundError, ValueError) as err:
+            kept = any(log_dir.iterdir()) or args.log_dir is not None
+            where = f"\n(node logs in {log_dir})" if kept else ""
+            print(f"launcher: {err}{where}", file=sys.stderr)
+            if not kept:
+                _remove_temporary(log_dir, args.log_dir)
+            return 1
+    _remove_temporary(log_dir, args.log_dir)
     print(format_table(results))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -429,3 +580,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.record:
         print(f"bag written to {args.record}")
     return 0
+
+
+def _remove_temporary(log_dir: Path, given: Path | None) -> None:
+    """Remove the launcher's own log directory (never one the user gave with --log-dir)."""
+    if given is None:
+        shutil.rmtree(log_dir, ignore_errors=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
@@ -89,8 +90,20 @@ def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:
     return desc
 
 
-def from_parameter_value(name: str, raw: Any, default: Any, doc: FieldDoc) -> Any:
-    """Convert a parameter value back to the field's type, checking the documented range."""
+def variable_rows(field: dataclasses.Field[Any]) -> bool:
+    """Whether a field is a table with any number of rows, ``tuple[tuple[...], ...]``."""
+    kind = str(field.type).replace(" ", "")
+    return kind.startswith("tuple[tuple[") and kind.endswith(",...]")
+
+
+def from_parameter_value(
+    name: str, raw: Any, default: Any, doc: FieldDoc, rows: bool = False
+) -> Any:
+    """Convert a parameter value back to the field's type, checking the documented range.
+
+    With ``rows`` (a table of any number of rows, such as the waypoints) a flat list of
+    any whole number of rows is taken; the config itself decides how many it accepts.
+    """
     if isinstance(default, bool):
         if not isinstance(raw, bool):
             raise ConfigError(f"parameter {name} must be a bool, got {raw!r}")
@@ -116,13 +129,22 @@ def from_parameter_value(name: str, raw: Any, default: Any, doc: FieldDoc) -> An
         raise ConfigError(
             f"parameter {name} must be a list of {len(flat_default)} numbers, got {raw!r}"
         )
-    if len(raw) != len(flat_default):
+    width = len(_flatten(default[0])) if rows and len(default) else 0
+    if width:
+        if len(raw) == 0 or len(raw) % width:
+            raise ConfigError(
+                f"parameter {name} must hold rows of {width} numbers (flattened), got "
+                f"{len(raw)} numbers: {list(raw)!r}"
+            )
+    elif len(raw) != len(flat_default):
         raise ConfigError(
             f"parameter {name} must have {len(flat_default)} numbers, got {len(raw)}: {list(raw)!r}"
         )
     for item in raw:
         if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
             raise ConfigError(f"parameter {name} must hold finite numbers, got {list(raw)!r}")
+    if width:
+        return tuple(tuple(float(v) for v in raw[i : i + width]) for i in range(0, len(raw), width))
     return _shape_like(list(raw), default)
 
 
@@ -164,7 +186,9 @@ class ConfigParameters(Generic[C]):
                 )
             except Exception as err:  # rclpy raises several exception types here
                 raise ConfigError(f"parameter {name}: {err}") from err
-            values[field.name] = from_parameter_value(name, param.value, default, doc)
+            values[field.name] = from_parameter_value(
+                name, param.value, default, doc, variable_rows(field)
+            )
         self._defaults = defaults
         self.config: C = self._build(defaults, values)
         node.add_on_set_parameters_callback(self._on_set)
@@ -188,7 +212,7 @@ class ConfigParameters(Generic[C]):
                 if doc.read_only:
                     raise ConfigError(f"parameter {p.name} is read-only")
                 values[field.name] = from_parameter_value(
-                    p.name, p.value, getattr(self._defaults, field.name), doc
+                    p.name, p.value, getattr(self._defaults, field.name), doc, variable_rows(field)
                 )
             new = self._build(self.config, values)
             if self._check is not None:
@@ -220,8 +244,8 @@ def parameter_table(cls: type, defaults: Any) -> str:
     return "\n".join(rows)
 
 
-def main() -> None:
-    """Print every node's parameters as Markdown (the README's tables)."""
+def node_configs() -> list[tuple[str, list[Any]]]:
+    """Each node's name and the default configs whose fields are its parameters."""
     from wmr_fcmac.node import FcmacNodeOptions
     from wmr_fuzzy.node import FuzzyNodeOptions
     from wmr_planner.node import PlannerNodeOptions
@@ -230,13 +254,56 @@ def main() -> None:
     from wmr_tracking.ros.node_main import node_options
 
     scenario = load_scenario(None)
-    nodes: list[tuple[str, list[Any]]] = [
+    return [
         ("planner_node", [scenario.planner, node_options(PlannerNodeOptions, "planner_node")]),
         ("fuzzy_node", [scenario.fuzzy, node_options(FuzzyNodeOptions, "fuzzy_node")]),
         ("fcmac_node", [scenario.fcmac, node_options(FcmacNodeOptions, "fcmac_node")]),
         ("sim_node", [scenario.sim, node_options(SimNodeOptions, "sim_node")]),
     ]
-    for name, configs in nodes:
+
+
+def help_requested(argv: Sequence[str] | None) -> bool:
+    """Whether ``-h`` or ``--help`` comes before any ``--ros-args`` (``argv`` None: sys.argv)."""
+    args = list(argv) if argv is not None else sys.argv[1:]
+    before = args[: args.index("--ros-args")] if "--ros-args" in args else args
+    return "-h" in before or "--help" in before
+
+
+def node_help(name: str, summary: str | None = None) -> str:
+    """A node's ``--help``: usage, ``summary`` (its first line) and every parameter."""
+    from wmr_tracking.config import config_dir
+
+    configs = dict(node_configs())[name]
+    lines = [f"usage: {name} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]", ""]
+    if summary:
+        lines += [summary.strip().splitlines()[0], ""]
+    lines += [
+        f"parameters (defaults from {config_dir()}; a scenario overrides them, -p overrides both):",
+        "  scenario = ''  read-only",
+        "      scenario file (path, or name in config/scenarios); empty: the defaults",
+        "  use_sim_time = False",
+        "      rclpy's: the time is /clock's (the launcher sets it on every node but sim_node)",
+    ]
+    for cfg in configs:
+        for f in dataclasses.fields(type(cfg)):
+            value = getattr(cfg, f.name)
+            if not _is_exposed(value):
+                continue
+            doc = field_doc(f)
+            head = [f"  {f.name} = {to_parameter_value(value)!r}"]
+            if doc.unit:
+                head.append(f"[{doc.unit}]")
+            if doc.low is not None or doc.high is not None:
+                head.append(f"in [{doc.low}, {doc.high}]")
+            if doc.read_only:
+                head.append("read-only")
+            lines += ["  ".join(head), f"      {doc.doc}"]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    """Print every node's parameters as Markdown (the README's tables)."""
+    for name, configs in node_configs():
         print(f"#### {name}\n")
         print("Every node also has `scenario` (read-only; a file or a name in config/scenarios).\n")
         for cfg in configs:
