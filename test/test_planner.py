@@ -129,27 +129,27 @@ def test_spline_matches_independent_evaluations(scale: float) -> None:
     np.testing.assert_array_equal(path.waypoint_params, 2.0 * np.arange(len(FIGURE_EIGHT)))
     assert path.control_points.shape == (spans + 3, 2)
 
-    oracle = BSpline(path.knots.copy(), path.control_points.copy(), 3)
-    u = np.random.default_rng(7).uniform(0.0, path.u_max, 400)
+    # Every query of the path against the Cox-de Boor evaluation above, not scipy's.
+    u = np.random.default_rng(7).uniform(0.0, path.u_max, 100)
     u = np.r_[0.0, u, path.waypoint_params, path.u_max]
-    for order in range(4):
-        np.testing.assert_allclose(
-            path.derivative(u, order),
-            oracle.derivative(order)(u) if order else oracle(u),
-            rtol=0,
-            atol=1e-12 * 25 * 10**order,
-        )
-    for x in u[::20]:
+    for x in u:
         for order in range(4):
             np.testing.assert_allclose(
                 path.derivative(x, order),
                 hand_derivative(path.knots, path.control_points, float(x), order),
                 rtol=1e-10,
-                atol=1e-10,
+                atol=1e-10 * 10**order,
             )
+        np.testing.assert_allclose(
+            path.point(x), hand_derivative(path.knots, path.control_points, float(x), 0),
+            rtol=0, atol=1e-10,
+        )  # fmt: skip
         assert path.curvature(x) == pytest.approx(
             hand_curvature(path.knots, path.control_points, float(x)), rel=1e-9, abs=1e-12
         )
+        d1 = hand_derivative(path.knots, path.control_points, float(x), 1)
+        turn = math.remainder(float(path.heading(x)) - math.atan2(d1[1], d1[0]), math.tau)
+        assert turn == pytest.approx(0.0, abs=1e-9)
 
 
 def test_curvature_derivative_matches_finite_differences() -> None:

@@ -92,10 +92,23 @@ def test_short_path_lowers_the_cruise_speed_so_the_ramps_meet() -> None:
     np.testing.assert_allclose(ref.y, 0.0, atol=1e-12)
 
 
-def test_omega_is_kappa_times_v() -> None:
-    traj, ref = timed(0.5), sampled(0.5)
-    kappa = traj.path.curvature(traj.path.parameter(ref.s))
-    np.testing.assert_allclose(ref.omega, kappa * ref.v, rtol=1e-12, atol=1e-15)
+def test_omega_is_the_turn_rate_of_the_sampled_positions() -> None:
+    # ω against the curvature of the sampled positions alone: ω = (ẋÿ − ẏẍ)/(ẋ² + ẏ²),
+    # with ẋ, ẍ, ẏ, ÿ central differences of x(t), y(t), never κ, θ or v.
+    traj = timed(0.5)
+    h = 1e-3
+    t = np.random.default_rng(4).uniform(h, traj.duration - h, 400)
+    at, before, after = traj.evaluate(t), traj.evaluate(t - h), traj.evaluate(t + h)
+    # ẍ jumps where C''' does, at the knots: difference only inside one knot span.
+    u_lo, u_hi = (traj.path.parameter(r.s) for r in (before, after))
+    keep = (np.floor(u_lo) == np.floor(u_hi)) & (at.v > 0.05)
+    assert np.count_nonzero(keep) > 300
+    dx, dy = ((after.x - before.x) / (2 * h), (after.y - before.y) / (2 * h))
+    ddx = (after.x - 2 * at.x + before.x) / h**2
+    ddy = (after.y - 2 * at.y + before.y) / h**2
+    turn_rate = (dx * ddy - dy * ddx) / (dx**2 + dy**2)
+    np.testing.assert_allclose(at.omega[keep], turn_rate[keep], rtol=0, atol=1e-5)
+    assert np.max(np.abs(at.omega[keep])) > 0.3, "the sample must include real turns"
 
 
 def test_speed_integrates_to_the_arc_length() -> None:
