@@ -527,12 +527,62 @@ def test_compensate(
     v_d: float,
     w_d: float,
 ) -> None:
+    # The error in the robot's frame by complex numbers, the rule base by simpful:
+    # neither is the compensator's code.
+    body = complex(x_d - x, y_d - y) * complex(math.cos(theta), -math.sin(theta))
+    heading = complex(math.cos(theta_d - theta), math.sin(theta_d - theta))
+    de, vartheta_e, theta_e = (
+        abs(body),
+        math.atan2(body.imag, body.real),
+        math.atan2(heading.imag, heading.real),
+    )
     pose, ref = (x, y, theta), (x_d, y_d, theta_d)
-    err = posture_error(*pose, *ref)
+    v_c, w_c, err, dv, dw = compensator().compensate(pose, ref, v_d, w_d)
+    assert (err.x_e, err.y_e) == pytest.approx((body.real, body.imag), abs=1e-9)
+    assert (err.de, err.vartheta_e) == pytest.approx((de, vartheta_e), abs=1e-9)
+    assert math.remainder(err.theta_e - theta_e, math.tau) == pytest.approx(0.0, abs=1e-9)
+    assert -math.pi < err.theta_e <= math.pi
+    expected = simpful_infer(simpful_system(), de, vartheta_e, err.theta_e)
+    assert (dv, dw) == pytest.approx(expected, abs=1e-9)
+    assert (v_c, w_c) == pytest.approx((v_d + expected[0], w_d + expected[1]), abs=1e-9)
     off = FuzzyCompensator(dataclasses.replace(config(), enabled=False))
-    assert off.compensate(pose, ref, v_d, w_d) == (v_d, w_d, err, 0.0, 0.0)
-    dv, dw = compensator().infer(err.de, err.vartheta_e, err.theta_e)
-    assert compensator().compensate(pose, ref, v_d, w_d) == (v_d + dv, w_d + dw, err, dv, dw)
+    assert off.compensate(pose, ref, v_d, w_d)[:2] == (v_d, w_d)
+
+
+@cache
+def simpful_system() -> Any:
+    return build_simpful(config())
+
+
+# Hand cases of Table 1: inputs on the cores of one set each, so that one rule fires
+# fully and u_c = u_d + that cell's singletons. (robot pose, body-frame offset de at
+# angle vartheta_e, theta_e) -> (Δv, Δw).
+SINGLE_RULE = [
+    # Z, ZE, PM: "PM ZE"; the offset lies along the robot's heading pi/2, not the x axis.
+    ((1.0, 2.0, math.pi / 2), (5.0, 0.0, 0.0), (0.5, 0.0)),
+    # P, PB, PS: "ZE PM"; the heading error is 0.5 after dropping four turns.
+    ((2.0, -1.0, 3.0 + 6 * math.pi), (0.2, 1.6, 0.5 - 2 * math.pi), (0.0, 1.0)),
+    # N, NM, PB: "PS ZE".
+    ((0.0, 0.0, -1.0), (20.0, -0.8, -2.0), (0.2, 0.0)),
+    # On the reference (de = 0, so vartheta_e = atan2(0, 0) = 0), theta_e = 4.0 wrapped to
+    # 4.0 - 2pi: N, ZE, ZE: "ZE NM" (unwrapped, P would give "ZE PM").
+    ((-3.0, 4.0, 0.7), (0.0, 0.0, 4.0), (0.0, -1.0)),
+]
+
+
+@pytest.mark.parametrize(("pose", "offset", "expected"), SINGLE_RULE)
+def test_one_rule_firing_fully_gives_its_singletons(
+    pose: tuple[float, float, float],
+    offset: tuple[float, float, float],
+    expected: tuple[float, float],
+) -> None:
+    x, y, theta = pose
+    de, vartheta_e, theta_e = offset
+    bearing = theta + vartheta_e
+    ref = (x + de * math.cos(bearing), y + de * math.sin(bearing), theta + theta_e)
+    v_c, w_c, _, dv, dw = compensator().compensate(pose, ref, 0.3, -0.1)
+    assert (dv, dw) == pytest.approx(expected, abs=1e-9)
+    assert (v_c, w_c) == pytest.approx((0.3 + expected[0], -0.1 + expected[1]), abs=1e-9)
 
 
 def test_compensate_disabled_from_yaml() -> None:
