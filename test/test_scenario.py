@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from wmr_tracking import scenario as cli
 from wmr_tracking.composition import load_scenario, resolve_scenario
 from wmr_tracking.config import build, config_dir, load_component, load_yaml, merged
-from wmr_tracking.headless import run
+from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import CONVERGED_M, time_to_converge
 from wmr_tracking.scenario import run_metrics
 
@@ -80,10 +80,30 @@ def test_cli_writes_the_json_keys(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "position_error_final_m" in printed and "case_III" in printed
 
 
-def test_cli_no_fuzzy_switch(tmp_path: Path) -> None:
-    out = tmp_path / "m.json"
-    assert cli.main(["case_I", "--t-end", "1", "--no-fuzzy", "--json", str(out)]) == 0
-    assert json.loads(out.read_text())["fuzzy_compensator"] is False
+def test_cli_no_fuzzy_switch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    logs: list[RunLog] = []
+
+    def recording_run(*args: Any, **kwargs: Any) -> RunLog:
+        logs.append(run(*args, **kwargs))
+        return logs[-1]
+
+    monkeypatch.setattr(cli, "run", recording_run)
+    results = {}
+    for flags in ([], ["--no-fuzzy"]):
+        out = tmp_path / f"m{len(flags)}.json"
+        assert cli.main(["fig9_a", "--t-end", "0.5", *flags, "--json", str(out)]) == 0
+        results[bool(flags)] = json.loads(out.read_text())
+    on, off = logs
+    assert results[True]["fuzzy_compensator"] is False
+    assert results[False]["fuzzy_compensator"] is True
+    # Off: the command is the plan's u_d at every step, Δu = 0.
+    assert np.all(off.step["dv"] == 0.0) and np.all(off.step["dw"] == 0.0)
+    np.testing.assert_array_equal(off.step["v_c"], off.ref["v"])
+    np.testing.assert_array_equal(off.step["w_c"], off.ref["omega"])
+    # On, 5 m off the reference, the compensator acts, and the run differs.
+    assert np.min(np.abs(on.step["w_c"] - on.ref["omega"])) > 0.4
+    assert results[True]["position_error_final_m"] != results[False]["position_error_final_m"]
+    assert not np.array_equal(on.pose["x"], off.pose["x"])
 
 
 def test_cli_plots(tmp_path: Path) -> None:
