@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
@@ -47,6 +48,7 @@ STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ROSOUT_QOS = QoSProfile(
     depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
+FloatArray = npt.NDArray[np.float64]
 MS = 1_000_000
 PERIOD_NS = MS  # the default scenario runs at 1 kHz
 DEFAULTS = load_scenario(None)
@@ -455,19 +457,27 @@ def test_fcmac_torque_limit(harness: Harness) -> None:
     harness.wait_log("fcmac_node", "torque limit reached", WARN)
 
 
-def fcmac_expected(
-    cfg: Any, state: FcmacState, node: FcmacNode, ns: int, msgs_in: tuple[Any, Any, Any]
-) -> tuple[float, float]:
-    o, j, c = msgs_in
-    _, _, _, theta, _, dtheta = msgs.odometry_state(o)
-    r = node.plan.at(ns)
-    assert r is not None
+LINE_SPEED = 0.5  # line_plan's speed [m/s]
+
+
+def line_reference(ns: int) -> PlanPoint:
+    """line_plan()'s reference at ``ns``, by hand: s = 0.5 t, θ = 0, v = 0.5, the rest 0."""
+    return PlanPoint(LINE_SPEED * ns / 1e9, 0.0, LINE_SPEED, 0.0, 0.0, 0.0)
+
+
+def rig_observation(ns: int, dphi1: float = 2.0, dtheta: float = 0.5) -> Observation:
+    """The state FcmacRig.inputs(ns, dphi1, dtheta) puts in its messages (φ1, φ̇1, θ, θ̇)."""
+    return Observation(0.01 * ns / MS, dphi1, 0.1, dtheta)
+
+
+def fcmac_expected(cfg: Any, state: FcmacState, ns: int) -> tuple[float, float]:
+    """The torque the pure controller gives for FcmacRig.inputs(ns) against line_plan().
+
+    Built from the numbers the test wrote into the messages and the line's reference
+    by hand, not from the node's decoding or its plan lookup.
+    """
     tau, _, _ = Fcmac(cfg, RobotModel.from_config(DEFAULTS.robot)).step(
-        state,
-        Observation(j.position[0], j.velocity[0], theta, dtheta),
-        PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6]),
-        (c.twist.linear.x, c.twist.angular.z),
-        PERIOD_NS / 1e9,
+        state, rig_observation(ns), line_reference(ns), (0.5, 0.0), PERIOD_NS / 1e9
     )
     return tau
 
@@ -477,9 +487,7 @@ def test_fcmac_gain_change_takes_effect(harness: Harness) -> None:
     old_cfg = DEFAULTS.fcmac
     state = rig.node.state
     rig.send(0)
-    assert torque_of(rig.tau[0]) == pytest.approx(
-        fcmac_expected(old_cfg, state, rig.node, 0, rig.inputs(0)), rel=1e-9
-    )
+    assert torque_of(rig.tau[0]) == pytest.approx(fcmac_expected(old_cfg, state, 0), rel=1e-9)
     gains = [50.0, 10.0, 80.0, 12.0]
     result = rig.node.set_parameters([Parameter("gains", value=gains)])[0]
     assert result.successful, result.reason
@@ -488,10 +496,8 @@ def test_fcmac_gain_change_takes_effect(harness: Harness) -> None:
     state = rig.node.state
     rig.send(MS)
     got = torque_of(rig.tau[1])
-    assert got == pytest.approx(
-        fcmac_expected(new_cfg, state, rig.node, MS, rig.inputs(MS)), rel=1e-9
-    )
-    old = fcmac_expected(old_cfg, state, rig.node, MS, rig.inputs(MS))
+    assert got == pytest.approx(fcmac_expected(new_cfg, state, MS), rel=1e-9)
+    old = fcmac_expected(old_cfg, state, MS)
     assert max(abs(a - b) for a, b in zip(got, old, strict=True)) > 1.0
 
 
@@ -722,18 +728,20 @@ def test_fcmac_integrates_over_the_sim_time_since_its_last_step(harness: Harness
         rig.send(ns)
     ctl, node = rig.node.controller, rig.node
 
-    def replay(dts: tuple[float, ...]) -> FcmacState:
+    def replay(dts: tuple[float, ...]) -> FloatArray:
         state = ctl.initial_state()
         for ns, dt in zip(sent, dts, strict=True):
-            r = node.plan.at(ns)
-            assert r is not None
-            ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
-            o, j, _ = rig.inputs(ns)
-            _, _, _, theta, _, dtheta = msgs.odometry_state(o)
-            _, phi1, dphi1 = msgs.joint_position_velocity(j, JOINTS[0])
-            obs = Observation(phi1, dphi1, theta, dtheta)
-            _, state, _ = ctl.step(state, obs, ref, (0.5, 0.0), dt)
-        return state
+            _, state, _ = ctl.step(state, rig_observation(ns), line_reference(ns), (0.5, 0.0), dt)
+        return flat(state)
 
-    assert node.state == replay((1e-3, 1e-3, 3e-3, MAX_STEP_S))
-    assert node.state != replay((1e-3, 1e-3, 1e-3, 1e-3))
+    np.testing.assert_allclose(
+        flat(node.state), replay((1e-3, 1e-3, 3e-3, MAX_STEP_S)), rtol=1e-9, atol=1e-12
+    )
+    assert np.max(np.abs(flat(node.state) - replay((1e-3, 1e-3, 1e-3, 1e-3)))) > 1e-3
+
+
+def flat(state: FcmacState) -> FloatArray:
+    """The controller state's numbers in one array."""
+    assert state.started
+    return np.array([*state.w_f[0], *state.w_f[1], *(w for g in state.w_g for w in g),
+                     *state.E, *state.eta])  # fmt: skip
