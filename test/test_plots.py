@@ -1,4 +1,4 @@
-"""The figures module: every PNG is written, valid, not blank, and bad inputs are refused."""
+"""The figures module: each figure draws the run's numbers, PNGs are written, bad input refused."""
 
 from __future__ import annotations
 
@@ -77,34 +77,156 @@ def ydata(line: Line2D) -> FloatArray:
     return np.asarray(line.get_ydata(), dtype=np.float64)
 
 
-def test_write_run_figures_writes_every_figure(tmp_path: Path) -> None:
+def xdata(line: Line2D) -> FloatArray:
+    return np.asarray(line.get_xdata(), dtype=np.float64)
+
+
+def assert_draws_samples(line: Line2D, t: FloatArray, y: FloatArray) -> None:
+    """The line draws samples (t_k, y_k) of the series, its extremes among them."""
+    tx, ty = xdata(line), ydata(line)
+    k = np.searchsorted(t, tx)
+    assert tx.size >= 2 and np.all(k < t.size), "drawn times outside the series"
+    np.testing.assert_array_equal(t[k], tx)
+    np.testing.assert_array_equal(ty, y[k])
+    assert ty.max() == y.max() and ty.min() == y.min(), "an extreme of the series is not drawn"
+
+
+def assert_draws_window(line: Line2D, t: FloatArray, y: FloatArray) -> None:
+    """The line draws every sample of the series inside its own time range, raw."""
+    tx = xdata(line)
+    inside = (t >= tx[0]) & (t <= tx[-1])
+    np.testing.assert_array_equal(tx, t[inside])
+    np.testing.assert_array_equal(ydata(line), y[inside])
+
+
+def capture_figures(monkeypatch: pytest.MonkeyPatch) -> dict[str, Figure]:
+    """Keep every figure the writers save, by file name, with its artists."""
+    figures: dict[str, Figure] = {}
+    save = plots._save
+
+    def keep(figure: Figure, path: Path) -> Path:
+        figures[Path(path).name] = figure
+        monkeypatch.setattr(figure, "clear", lambda *args, **kwargs: None)
+        return save(figure, path)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return figures
+
+
+def hand_membership(points: tuple[float, ...], x: FloatArray) -> FloatArray:
+    """A triangle or trapezoid by linear interpolation, an infinite point as a far one."""
+    finite = [p if np.isfinite(p) else np.copysign(1e6, p) for p in points]
+    heights = [0.0, 1.0, 0.0] if len(points) == 3 else [0.0, 1.0, 1.0, 0.0]
+    return np.interp(x, finite, heights)
+
+
+def assert_series_figures(figures: dict[str, Figure], series: TrackingSeries) -> None:
+    """Each series figure draws the series' own numbers, with units on its axes."""
+    t = series.t
+    torques = figures[plots.FILES["torques"]].axes  # τ1 whole, τ1 zoom, τ2 whole, τ2 zoom
+    for (whole, zoom), tau in zip(
+        (torques[:2], torques[2:]), (series.tau1, series.tau2), strict=True
+    ):
+        assert_draws_samples(whole.get_lines()[0], t, tau)
+        assert_draws_window(zoom.get_lines()[0], t, tau)
+        assert whole.get_ylabel().endswith("[N·m]") and zoom.get_ylabel().endswith("[N·m]")
+    assert torques[2].get_xlabel() == torques[3].get_xlabel() == "t [s]"
+    adaptive = lines_by_label(figures[plots.FILES["adaptive"]])
+    for label, values in (
+        (r"$\hat f_1$ ($\ddot\varphi_1$ row)", series.fhat1),
+        (r"$\hat f_2$ ($\ddot\theta$ row)", series.fhat2),
+        (r"$\hat E_1$", series.E1),
+        (r"$\hat E_2$", series.E2),
+    ):
+        assert_draws_samples(adaptive[label], t, values)
+    trajectories = lines_by_label(figures[plots.FILES["trajectories"]])
+    np.testing.assert_allclose(xy(trajectories["robot $Q_r$"]), np.c_[series.x, series.y])
+    velocities = lines_by_label(figures[plots.FILES["velocities"]])
+    assert_draws_samples(velocities[r"$\dot\theta$ robot"], t, series.dtheta)
+    errors = figures[plots.FILES["errors"]].axes
+    assert_draws_samples(errors[0].get_lines()[0], t, series.x_d - series.x)
+    for name in SERIES_FILES:
+        title = figures[name].get_suptitle() or figures[name].axes[0].get_title()
+        assert title.startswith(series.name), (name, title)
+
+
+def test_write_run_figures_writes_every_figure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    figures = capture_figures(monkeypatch)
+    log = short_run()
     out = tmp_path / "figs" / "nested"
-    written = plots.write_run_figures(short_run(), out)
+    written = plots.write_run_figures(log, out)
     assert [p.name for p in written] == list(plots.FILES.values())
     assert all(p.parent == out for p in written)
     assert sorted(p.name for p in out.iterdir()) == sorted(plots.FILES.values())
-    for path in written:
-        assert_png(path)
+    assert_png(written[0], figures[written[0].name])
+    series = log.series()
+    assert_series_figures(figures, series)
+    # The plan under the trajectories, the run's curvature bound, its fuzzy sets.
+    lines = lines_by_label(figures[plots.FILES["trajectories"]])
+    np.testing.assert_array_equal(
+        xy(lines["planned path (whole plan)"]), np.c_[log.plan.x, log.plan.y]
+    )
+    kappa_axes = figures[plots.FILES["path"]].axes[1]
+    bounds = sorted(ydata(line)[0] for line in kappa_axes.get_lines()[1:3])
+    assert bounds == [-log.scenario.planner.kappa_max, log.scenario.planner.kappa_max]
+    membership = figures[plots.FILES["membership"]].axes
+    fuzzy = log.scenario.fuzzy
+    for ax, variable in zip(membership[:3], ("de", "vartheta_e", "theta_e"), strict=True):
+        drawn = ax.get_lines()
+        assert len(drawn) == len(fuzzy.inputs[variable])
+        for line, points in zip(drawn, fuzzy.inputs[variable].values(), strict=True):
+            np.testing.assert_allclose(
+                ydata(line), hand_membership(points, xdata(line)), atol=1e-12
+            )
+        assert xdata(drawn[0])[[0, -1]].tolist() == list(ax.get_xlim())
+        assert ax.get_xlabel().endswith("[m]" if variable == "de" else "[rad]")
 
 
-def test_series_figures_without_path_or_fuzzy(tmp_path: Path) -> None:
-    written = plots.write_series_figures(short_run().series(), tmp_path)
+def test_series_figures_without_path_or_fuzzy(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    figures = capture_figures(monkeypatch)
+    series = short_run().series()
+    written = plots.write_series_figures(series, tmp_path)
     assert [p.name for p in written] == SERIES_FILES
-    for path in written:
-        assert_png(path)
+    assert sorted(figures) == sorted(SERIES_FILES)
+    assert_series_figures(figures, series)
+    trajectories = lines_by_label(figures[plots.FILES["trajectories"]])
+    assert "planned path (whole plan)" not in trajectories
 
 
-def test_compare_overlays_runs(tmp_path: Path) -> None:
+def test_compare_overlays_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    figures = capture_figures(monkeypatch)
     sat = short_run("case_V_sat").series()
     sgn = short_run("case_V_sgn").series()
     written = plots.compare([sgn, sat], tmp_path, name="V sgn/sat")
     assert [p.name for p in written] == ["V_sgn_sat_torques.png", "V_sgn_sat_position_error.png"]
-    for path in written:
-        assert_png(path)
+    torques = figures["V_sgn_sat_torques.png"].axes  # τ1 whole, τ1 zoom, τ2 whole, τ2 zoom
+    for k, run_series in enumerate((sgn, sat)):
+        for ax, tau in ((torques[0], run_series.tau1), (torques[2], run_series.tau2)):
+            line = ax.get_lines()[k]
+            assert line.get_label() == run_series.name
+            assert_draws_samples(line, run_series.t, tau)
+        assert_draws_window(torques[1].get_lines()[k], run_series.t, run_series.tau1)
+    assert not np.array_equal(sgn.tau1, sat.tau1), "the two runs must differ to be told apart"
+    error_axes = figures["V_sgn_sat_position_error.png"].axes[0]
+    error_lines = lines_by_label(figures["V_sgn_sat_position_error.png"])
+    for run_series in (sgn, sat):
+        (line,) = (v for k, v in error_lines.items() if k.startswith(run_series.name + " ("))
+        distance = np.hypot(run_series.x_d - run_series.x, run_series.y_d - run_series.y)
+        assert_draws_samples(line, run_series.t, distance)
+    assert error_axes.get_yscale() == "log" and error_axes.get_ylabel().endswith("[m]")
+    assert np.allclose(ydata(error_lines["0.05 m"]), 0.05)
     # Two runs of one name are told apart in the legend rather than refused.
     again = plots.compare([sat, sat], tmp_path / "same")
     assert len(again) == 2
     assert plots._labels([sat, sat]) == ["case_V_sat #1", "case_V_sat #2"]
+    assert [line.get_label() for line in figures["comparison_torques.png"].axes[0].get_lines()] == [
+        "case_V_sat #1",
+        "case_V_sat #2",
+    ]
 
 
 def test_saved_size_matches_the_figure(tmp_path: Path) -> None:
@@ -156,13 +278,33 @@ def test_velocities_use_the_series_references() -> None:
 
 
 def test_path_figure_shows_the_bound() -> None:
-    scenario = load_scenario("fig9_a", OVERRIDES)
+    # A bound below the free optimum's 1.50 1/m, so that the path reaches it.
+    scenario = load_scenario(
+        "fig9_a", {**OVERRIDES, "planner": {"waypoint_scale": 0.5, "kappa_max": 1.2}}
+    )
+    kappa_max = scenario.planner.kappa_max
     path = plan_path(scenario.planner)
-    figure = plots.path_curvature_figure(path, kappa_max=scenario.planner.kappa_max)
-    bound = lines_by_label(figure)[r"$\pm\kappa_{max} = \pm1.732$ 1/m"]
-    assert np.allclose(ydata(bound), scenario.planner.kappa_max)
-    kappa = ydata(figure.axes[1].get_lines()[0])
-    assert np.max(np.abs(kappa)) <= scenario.planner.kappa_max
+    figure = plots.path_curvature_figure(path, kappa_max=kappa_max)
+    ax_path, ax_k = figure.axes
+    lines = lines_by_label(figure)
+    bound = lines[r"$\pm\kappa_{max} = \pm1.200$ 1/m"]
+    bounds = [line for line in ax_k.get_lines() if line.get_linestyle() == "--"]
+    assert bound in bounds and len(bounds) == 2
+    assert sorted(float(ydata(line)[0]) for line in bounds) == [-kappa_max, kappa_max]
+    assert all(np.ptp(ydata(line)) == 0.0 for line in bounds)
+    # κ(s): the path's curvature at the parameter of each drawn arc length.
+    curve = lines[r"$\kappa(s)$"]
+    s, kappa = xdata(curve), ydata(curve)
+    assert s[0] == 0.0 and s[-1] == pytest.approx(path.length, rel=1e-12)
+    np.testing.assert_allclose(kappa, path.curvature(path.parameter(s)), rtol=0, atol=1e-9)
+    assert np.max(np.abs(kappa)) == pytest.approx(kappa_max, rel=1e-3), "the bound is reached"
+    assert ax_k.get_xlabel() == "arc length s [m]" and ax_k.get_ylabel().endswith("[1/m]")
+    on_path = {str(line.get_label()): line for line in ax_path.get_lines()}
+    np.testing.assert_allclose(
+        xy(on_path["waypoints"]), scenario.planner.scaled_waypoints, atol=1e-9
+    )
+    np.testing.assert_array_equal(xy(on_path["control points"]), path.control_points)
+    assert (ax_path.get_xlabel(), ax_path.get_ylabel()) == ("x [m]", "y [m]")
 
 
 def test_envelope_keeps_every_bucket_extreme() -> None:
