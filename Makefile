@@ -38,7 +38,8 @@ lint: $(STAMP)
 test: install lint
 	$(BIN)/python -m pytest
 
-# fig9_a at 200 Hz on the four-process graph, recorded; figures and metrics from the bag.
+# fig9_a at 100 Hz (fig9_a_100hz) on the four-process graph, recorded; figures and metrics
+# from the bag.
 DEMO := results/demo
 demo: install
 	rm -rf $(DEMO) && mkdir -p $(DEMO)

@@ -7,7 +7,8 @@
 gains: [[200.0, 30.0], [200.0, 30.0]]   # Λ: (λ_i1, λ_i2) for φ1 and θ (eq. 57)
 q: [30.0, 30.0]                         # Q_i = q_i · I (eq. 58); P_i solves A_iᵀP_i + P_iA_i = −Q_i
 # FCMAC receptive fields (eqs. 13-19): 3 layers × 2 blocks per input, Gaussian
-# exp(−(s − m)²/σ²), 12 normalized products. Inputs s = (s1, s2):
+# exp(−(r − m)²/σ²), 12 normalized products, over the two FCMAC inputs r (the paper's
+# s1, s2, hence the names means_s1 ...):
 #   measured  -> (φ̇1, θ̇) of the robot [rad/s] (f depends only on these)
 #   reference -> (φ̇1_c, θ̇_c), the compensated velocity reference [rad/s]
 inputs: measured

@@ -33,7 +33,7 @@ from wmr_fcmac.controller import (
     StepInfo,
     lyapunov_p,
     receptive_fields,
-    weights_norm,
+    weight_norms,
 )
 from wmr_sim.dynamics import (
     DisturbanceStream,
@@ -99,8 +99,8 @@ def started(c: Fcmac, obs: Observation, ref: PlanPoint, e: Pair, **kw: Any) -> F
 
 
 def numpy_fields(
-    s1: float,
-    s2: float,
+    rate1: float,
+    rate2: float,
     means: tuple[Pair, ...] = EQ56_MEANS,
     widths1: FloatArray | None = None,
     widths2: FloatArray | None = None,
@@ -111,8 +111,8 @@ def numpy_fields(
     m2 = m1 if means2 is None else np.array(means2)
     w1 = np.ones((3, 2)) if widths1 is None else widths1
     w2 = np.ones((3, 2)) if widths2 is None else widths2
-    A = np.exp(-((s1 - m1) ** 2) / w1**2)  # A_mj(s1)
-    B = np.exp(-((s2 - m2) ** 2) / w2**2)  # B_mk(s2)
+    A = np.exp(-((rate1 - m1) ** 2) / w1**2)  # A_mj(rate1)
+    B = np.exp(-((rate2 - m2) ** 2) / w2**2)  # B_mk(rate2)
     raw = np.einsum("mj,mk->mjk", A, B).ravel()
     return np.asarray(raw / raw.sum(), dtype=np.float64)
 
@@ -176,19 +176,19 @@ def test_default_config_is_the_papers() -> None:
     assert cfg.adapt_g is False
 
 
-def test_initial_state_and_weights_norm() -> None:
+def test_initial_state_and_weight_norms() -> None:
     c = controller({"initial_weight": 0.5, "initial_E": [0.25, 0.75]})
     s0 = c.initial_state()
     assert s0.w_f == ((0.5,) * N_FIELDS, (0.5,) * N_FIELDS)
     assert s0.w_g == ()
     assert s0.E == (0.25, 0.75)
     assert s0.started is False
-    assert weights_norm(s0) == pytest.approx(math.sqrt(24 * 0.25), rel=1e-15)
+    assert weight_norms(s0) == pytest.approx((math.sqrt(24 * 0.25), 0.0), rel=1e-15)
     g = controller({"adapt_g": True}).initial_state()
     assert g.w_g == ((0.0,) * N_FIELDS,) * 4
     w_g = tuple(tuple(float(i + 12 * r) for i in range(N_FIELDS)) for r in range(4))
     norm = math.sqrt(sum(v * v for row in w_g for v in row))
-    assert weights_norm(g._replace(w_g=w_g)) == pytest.approx(norm, rel=1e-15)
+    assert weight_norms(g._replace(w_g=w_g))[1] == pytest.approx(norm, rel=1e-15)
 
 
 def test_privileged_velocities_eq7() -> None:
@@ -227,10 +227,10 @@ def test_lyapunov_p_closed_form(l1: float, l2: float, q: float) -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(s1=input_rate, s2=input_rate)
-def test_receptive_fields_match_eqs_13_to_18(s1: float, s2: float) -> None:
-    got = np.array(receptive_fields(s1, s2, paper_layers()))
-    want = numpy_fields(s1, s2)
+@given(rate1=input_rate, rate2=input_rate)
+def test_receptive_fields_match_eqs_13_to_18(rate1: float, rate2: float) -> None:
+    got = np.array(receptive_fields(rate1, rate2, paper_layers()))
+    want = numpy_fields(rate1, rate2)
     assert got.shape == (N_FIELDS,)
     assert got.sum() == pytest.approx(1.0, abs=1e-12)
     assert np.all(got > 0.0)
@@ -239,21 +239,23 @@ def test_receptive_fields_match_eqs_13_to_18(s1: float, s2: float) -> None:
 
 @settings(max_examples=100, deadline=None)
 @given(
-    s1=input_rate,
-    s2=input_rate,
+    rate1=input_rate,
+    rate2=input_rate,
     w1=st.lists(st.floats(0.5, 3.0), min_size=6, max_size=6),
     w2=st.lists(st.floats(0.5, 3.0), min_size=6, max_size=6),
 )
 def test_receptive_field_widths_enter_squared(
-    s1: float, s2: float, w1: list[float], w2: list[float]
+    rate1: float, rate2: float, w1: list[float], w2: list[float]
 ) -> None:
-    # eq. 13: exp(−(s − m)²/σ²)
+    # eq. 13: exp(−(rate − m)²/σ²)
     a1, a2 = np.array(w1).reshape(3, 2), np.array(w2).reshape(3, 2)
-    got = np.array(receptive_fields(s1, s2, paper_layers(a1, a2)))
-    assert np.allclose(got, numpy_fields(s1, s2, widths1=a1, widths2=a2), rtol=1e-12, atol=1e-15)
+    got = np.array(receptive_fields(rate1, rate2, paper_layers(a1, a2)))
+    assert np.allclose(
+        got, numpy_fields(rate1, rate2, widths1=a1, widths2=a2), rtol=1e-12, atol=1e-15
+    )
 
 
-# The point where each field (layer m, block j of s1, block k of s2) is the largest.
+# The point where each field (layer m, block j of rate1, block k of rate2) is the largest.
 ARGMAX_POINTS = [
     ((-1.0, -1.0), 0),  # 111
     ((-1.0, 5.0), 1),  # 112
@@ -276,25 +278,31 @@ def test_receptive_field_ordering(point: Pair, index: int) -> None:
     assert int(np.argmax(phi)) == index
 
 
-def log_fields(s1: float, s2: float) -> FloatArray:
+def log_fields(rate1: float, rate2: float) -> FloatArray:
     """Eq. 14 as a softmax of the exponents: the same Φ, without underflow."""
     m = np.array(EQ56_MEANS)
-    q = -((s1 - m) ** 2)[:, :, None] - ((s2 - m) ** 2)[:, None, :]
+    q = -((rate1 - m) ** 2)[:, :, None] - ((rate2 - m) ** 2)[:, None, :]
     return np.asarray(softmax(q.ravel()), dtype=np.float64)
 
 
 FAR = [31.0, 31.6, 31.8, 32.0, 32.3, 32.5, 40.0, 1e3]
 
 
-@pytest.mark.parametrize("s", [*FAR, *(-v for v in FAR)])
-def test_receptive_fields_far_outside_stay_finite_and_normalized(s: float) -> None:
-    # The raw products underflow here (to subnormals near |s| = 32, where 1/Σ overflowed
+@pytest.mark.parametrize("rate", [*FAR, *(-v for v in FAR)])
+def test_receptive_fields_far_outside_stay_finite_and_normalized(rate: float) -> None:
+    # The raw products underflow here (to subnormals near |rate| = 32, where 1/Σ overflowed
     # and Φ was NaN, and to 0 beyond); Φ must still be eq. 14: the nearest field wins.
-    for s1, s2 in ((s, 0.0), (0.0, s), (s, s), (s, -s), (0.75 * s, 0.75 * s)):
-        phi = np.array(receptive_fields(s1, s2, paper_layers()))
+    for rate1, rate2 in (
+        (rate, 0.0),
+        (0.0, rate),
+        (rate, rate),
+        (rate, -rate),
+        (0.75 * rate, 0.75 * rate),
+    ):
+        phi = np.array(receptive_fields(rate1, rate2, paper_layers()))
         assert np.all(np.isfinite(phi))
         assert phi.sum() == pytest.approx(1.0, abs=1e-12)
-        assert np.allclose(phi, log_fields(s1, s2), rtol=1e-9, atol=1e-300)
+        assert np.allclose(phi, log_fields(rate1, rate2), rtol=1e-9, atol=1e-300)
 
 
 def test_far_inputs_give_finite_torques() -> None:
@@ -328,8 +336,8 @@ def test_controller_fields_use_the_configured_inputs(
     measured = _fhat_fields(controller(NOMINAL), obs, ref, cmd)
     assert np.allclose(measured, numpy_fields(obs.dphi1, obs.dtheta), rtol=1e-12, atol=1e-15)
     reference = _fhat_fields(controller({**NOMINAL, "inputs": "reference"}), obs, ref, cmd)
-    s1 = (cmd[0] - B_HALF * cmd[1]) / A_RADIUS
-    assert np.allclose(reference, numpy_fields(s1, cmd[1]), rtol=1e-12, atol=1e-15)
+    rate1 = (cmd[0] - B_HALF * cmd[1]) / A_RADIUS
+    assert np.allclose(reference, numpy_fields(rate1, cmd[1]), rtol=1e-12, atol=1e-15)
 
 
 OTHER_FIELDS: dict[str, Any] = {
@@ -345,7 +353,7 @@ OTHER_FIELDS: dict[str, Any] = {
 def test_controller_fields_use_the_configured_means_and_widths(
     obs: Observation, ref: PlanPoint
 ) -> None:
-    # s1 gets means_s1 and widths_s1, s2 gets means_s2 and widths_s2; σ enters squared
+    # rate1 gets means_s1 and widths_s1, rate2 gets means_s2 and widths_s2; σ enters squared
     got = _fhat_fields(controller({**NOMINAL, **OTHER_FIELDS}), obs, ref, (ref.v, ref.omega))
     want = numpy_fields(
         obs.dphi1,
@@ -387,9 +395,9 @@ def test_nominal_law_linearises_the_true_dynamics(
     scale = 1.0 + abs(tau[0]) + abs(tau[1])
     assert ddphi_d - d[5] + 30.0 * de1 + 200.0 * e1 == pytest.approx(0.0, abs=1e-11 * scale)
     assert ddth_d - d[6] + 30.0 * de2 + 200.0 * e2 == pytest.approx(0.0, abs=1e-11 * scale)
-    # s = eᵀ P b with P of eq. 59
-    assert info.s1 == pytest.approx(0.075 * e1 + 0.5025 * de1, abs=1e-12)
-    assert info.s2 == pytest.approx(0.075 * e2 + 0.5025 * de2, abs=1e-12)
+    # eᵀPb with P of eq. 59
+    assert info.epb1 == pytest.approx(0.075 * e1 + 0.5025 * de1, abs=1e-12)
+    assert info.epb2 == pytest.approx(0.075 * e2 + 0.5025 * de2, abs=1e-12)
     # nothing adapts in the nominal law
     assert new.w_f == state.w_f and new.E == state.E
     assert (info.fhat1, info.fhat2, info.ur1, info.ur2) == (0.0, 0.0, 0.0, 0.0)
@@ -543,8 +551,8 @@ def test_fhat_law_is_eq33_euler(
     phi = numpy_fields(obs.dphi1, obs.dtheta)
     assert info.fhat1 == pytest.approx(float(phi @ w0), abs=1e-12)
     assert info.fhat2 == pytest.approx(float(phi @ w1), abs=1e-12)
-    want0 = (1 - dt * 0.4) * np.array(w0) - dt * 60.0 * info.s1 * phi
-    want1 = (1 - dt * 0.3) * np.array(w1) - dt * 40.0 * info.s2 * phi
+    want0 = (1 - dt * 0.4) * np.array(w0) - dt * 60.0 * info.epb1 * phi
+    want1 = (1 - dt * 0.3) * np.array(w1) - dt * 40.0 * info.epb2 * phi
     assert np.allclose(new.w_f[0], want0, rtol=1e-12, atol=1e-14)
     assert np.allclose(new.w_f[1], want1, rtol=1e-12, atol=1e-14)
 
@@ -564,16 +572,16 @@ def test_robust_sgn_in_closed_loop() -> None:
     for r in out:
         i, (e_before1, e_before2) = r.info, r.state.E
         e_after1, e_after2 = i.E1, i.E2
-        assert (i.ur1, i.ur2) == (e_before1 * sgn(i.s1), e_before2 * sgn(i.s2))
-        assert e_after1 == pytest.approx(e_before1 + dt * 1.0 * abs(i.s1), rel=1e-14, abs=1e-300)
-        assert e_after2 == pytest.approx(e_before2 + dt * 2.0 * abs(i.s2), rel=1e-14, abs=1e-300)
+        assert (i.ur1, i.ur2) == (e_before1 * sgn(i.epb1), e_before2 * sgn(i.epb2))
+        assert e_after1 == pytest.approx(e_before1 + dt * 1.0 * abs(i.epb1), rel=1e-14, abs=1e-300)
+        assert e_after2 == pytest.approx(e_before2 + dt * 2.0 * abs(i.epb2), rel=1e-14, abs=1e-300)
         assert e_after1 >= e_before1 and e_after2 >= e_before2
-        if i.s1 != 0.0:
+        if i.epb1 != 0.0:
             assert e_after1 > e_before1
             moving += 1
     assert moving > 0.9 * len(out)
     assert out[-1].info.E1 > 0.0 and out[-1].info.E2 > 0.0
-    assert all(r.info.ur1 * r.info.s1 >= 0.0 and r.info.ur2 * r.info.s2 >= 0.0 for r in out)
+    assert all(r.info.ur1 * r.info.epb1 >= 0.0 and r.info.ur2 * r.info.epb2 >= 0.0 for r in out)
 
 
 @settings(max_examples=200, deadline=None)
@@ -592,16 +600,16 @@ def test_robust_sat_eq32(
     state = started(c, obs, ref, e, E=E)
     dt = 1e-3
     _, new, info = c.step(state, obs, ref, (ref.v + dc[0], ref.omega + dc[1]), dt)
-    for s, ur, Ei in ((info.s1, info.ur1, E[0]), (info.s2, info.ur2, E[1])):
+    for epb, ur, Ei in ((info.epb1, info.ur1, E[0]), (info.epb2, info.ur2, E[1])):
         assert abs(ur) <= Ei
-        assert ur * s >= 0.0
-        if abs(s) <= boundary:
-            assert ur == pytest.approx(Ei * s / boundary, rel=1e-12, abs=1e-300)
+        assert ur * epb >= 0.0
+        if abs(epb) <= boundary:
+            assert ur == pytest.approx(Ei * epb / boundary, rel=1e-12, abs=1e-300)
         else:
-            assert ur == Ei * sgn(s)
+            assert ur == Ei * sgn(epb)
     # eq. 35 with the paper's γ_e, σ_e
-    assert new.E[0] == pytest.approx(E[0] + dt * (0.01 * abs(info.s1) - 0.01 * E[0]), rel=1e-12)
-    assert new.E[1] == pytest.approx(E[1] + dt * (0.1 * abs(info.s2) - 0.1 * E[1]), rel=1e-12)
+    assert new.E[0] == pytest.approx(E[0] + dt * (0.01 * abs(info.epb1) - 0.01 * E[0]), rel=1e-12)
+    assert new.E[1] == pytest.approx(E[1] + dt * (0.1 * abs(info.epb2) - 0.1 * E[1]), rel=1e-12)
 
 
 @settings(max_examples=50, deadline=None)
@@ -615,8 +623,8 @@ def test_robust_terms_enter_the_law_with_the_sign_of_s(
     tau, _, info = c.step(state, obs, ref, (ref.v, ref.omega), 1e-3)
     d = plant_rhs(0.0, plant_of(obs)[1:], tau, (MODEL, (0.0, 0.0)))
     _, ddphi_d, ddth_d = planned(ref)
-    want1 = ddphi_d + 200.0 * info.e_phi + 30.0 * info.de_phi + 3.0 * sgn(info.s1)
-    want2 = ddth_d + 200.0 * info.e_theta + 30.0 * info.de_theta + 4.0 * sgn(info.s2)
+    want1 = ddphi_d + 200.0 * info.e_phi + 30.0 * info.de_phi + 3.0 * sgn(info.epb1)
+    want2 = ddth_d + 200.0 * info.e_theta + 30.0 * info.de_theta + 4.0 * sgn(info.epb2)
     scale = 1.0 + abs(tau[0]) + abs(tau[1])
     assert d[5] == pytest.approx(want1, abs=1e-11 * scale)
     assert d[6] == pytest.approx(want2, abs=1e-11 * scale)
@@ -687,13 +695,13 @@ def test_ghat_enters_as_gbar_plus_ghat_and_adapts_by_eq34(
     lhs = (MODEL.G + ghat) @ np.array(tau_g)
     rhs_ = MODEL.G @ np.array(tau_0)
     assert np.allclose(lhs, rhs_, rtol=1e-9, atol=1e-9 * (1 + float(np.abs(rhs_).max())))
-    # eq. 34: Ẇ_g,ij = −(γ_g,i s_i τ_j Φ + σ_g,i W_g,ij), clipped to ±bound
+    # eq. 34: Ẇ_g,ij = −(γ_g,i (eᵀPb)_i τ_j Φ + σ_g,i W_g,ij), clipped to ±bound
     phi = numpy_fields(obs.dphi1, obs.dtheta)
-    s = (info.s1, info.s2)
+    epb = (info.epb1, info.epb2)
     for idx in range(4):
         i, j = divmod(idx, 2)
         gamma, sigma = (0.5, 0.25)[i], 0.1
-        want = (1 - dt * sigma) * np.array(w_g[idx]) - dt * gamma * s[i] * tau_g[j] * phi
+        want = (1 - dt * sigma) * np.array(w_g[idx]) - dt * gamma * epb[i] * tau_g[j] * phi
         want = np.clip(want, -bound, bound)
         assert np.allclose(new.w_g[idx], want, rtol=1e-12, atol=1e-15)
 

@@ -3,13 +3,18 @@
 Two subsystems, i = 1 for y1 = φ1 (left wheel) and i = 2 for y2 = θ (heading). The
 reference y_c,i = y_d,i + η_i is the planned privileged coordinate plus η, the integral
 of the kinematic compensation (u_c − u_d), with η(0) = y(0) − y_d(0) so that the loop
-starts without a jump. With e_i = (y_c,i − y_i, ẏ_c,i − ẏ_i) and s_i = e_iᵀP_i b:
+starts without a jump. With e_i = (y_c,i − y_i, ẏ_c,i − ẏ_i) and the sliding variable
+ePb_i = e_iᵀP_i b (``epb1``, ``epb2``):
 
-    τ = (Ḡ + Ĝ)⁻¹ [−f̄ − f̂ + ÿ_d + Λᵀe + u_r]                       (eq. 24)
-    f̂_i = Φ(s) · w_f,i,   ẇ_f,i = −(γ_f,i s_i Φ + σ_f,i w_f,i)      (eqs. 17, 33)
-    u_r,i = Ê_i sgn(s_i) or Ê_i sat_B(s_i),  Ê̇_i = γ_e,i|s_i| − σ_e,i Ê_i  (eqs. 32, 35, 77)
+    τ = (Ḡ + Ĝ)⁻¹ [−f̄ − f̂ + ÿ_d + Λᵀe + u_r]                          (eq. 24)
+    f̂_i = Φ · w_f,i,   ẇ_f,i = −(γ_f,i ePb_i Φ + σ_f,i w_f,i)          (eqs. 17, 33)
+    u_r,i = Ê_i sgn(ePb_i) or Ê_i sat_B(ePb_i),  Ê̇_i = γ_e,i|ePb_i| − σ_e,i Ê_i
+                                                                   (eqs. 32, 35, 77)
 
-Φ are the 12 normalized receptive fields of eqs. 13-19. The adaptive laws are
+Φ are the 12 normalized receptive fields of eqs. 13-19 over the two FCMAC inputs, the
+rates (φ̇1, θ̇), or (φ̇1_c, θ̇_c) with ``inputs: reference`` (``rate1``, ``rate2``; the
+paper's s1, s2, hence the parameter names ``means_s1`` ...).
+The letter s is the planner's arc length (``PlanPoint.s``) only. The adaptive laws are
 integrated with explicit Euler over the control period. With adaptation and the
 robust term off, this is the nominal computed-torque law of Cases I-II.
 
@@ -71,16 +76,20 @@ class FcmacConfig:
     q: tuple[float, float] = spec("Q_i = q_i I of the Lyapunov equation, eq. 58")
     inputs: str = spec("FCMAC inputs: measured (φ̇1, θ̇) or reference (φ̇1_c, θ̇_c)")
     means_s1: tuple[tuple[float, float], ...] = spec(
-        "receptive-field means for s1, 3 layers × 2 blocks, eq. 56", "rad/s", read_only=True
+        "receptive-field means for the 1st FCMAC input (φ̇1), 3 layers × 2 blocks, eq. 56",
+        "rad/s",
+        read_only=True,
     )
     means_s2: tuple[tuple[float, float], ...] = spec(
-        "receptive-field means for s2, 3 layers × 2 blocks, eq. 56", "rad/s", read_only=True
+        "receptive-field means for the 2nd FCMAC input (θ̇), 3 layers × 2 blocks, eq. 56",
+        "rad/s",
+        read_only=True,
     )
     widths_s1: tuple[tuple[float, float], ...] = spec(
-        "receptive-field widths σ for s1, eq. 13", "rad/s", read_only=True
+        "receptive-field widths σ for the 1st FCMAC input (φ̇1), eq. 13", "rad/s", read_only=True
     )
     widths_s2: tuple[tuple[float, float], ...] = spec(
-        "receptive-field widths σ for s2, eq. 13", "rad/s", read_only=True
+        "receptive-field widths σ for the 2nd FCMAC input (θ̇), eq. 13", "rad/s", read_only=True
     )
     adapt_f: bool = spec("adapt f̂ (eq. 33)")
     gamma_f: tuple[float, float] = spec("γ_f per subsystem, eq. 33")
@@ -174,14 +183,14 @@ class FcmacState(NamedTuple):
 
 
 class StepInfo(NamedTuple):
-    """Diagnostics of one step: errors e [rad, rad/s], s = eᵀPb, f̂, Ê, u_r, saturation."""
+    """Diagnostics of one step: errors e [rad, rad/s], eᵀPb, f̂, Ê, u_r, saturation."""
 
     e_phi: float
     de_phi: float
     e_theta: float
     de_theta: float
-    s1: float
-    s2: float
+    epb1: float
+    epb2: float
     fhat1: float
     fhat2: float
     E1: float
@@ -199,11 +208,6 @@ def weight_norms(state: FcmacState) -> tuple[float, float]:
     )
 
 
-def weights_norm(state: FcmacState) -> float:
-    """Euclidean norm of all FCMAC weights (f̂ and Ĝ), for diagnostics."""
-    return math.hypot(*weight_norms(state))
-
-
 def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:
     """P solving AᵀP + PA = −qI for A = [[0, 1], [−λ1, −λ2]] (eqs. 58-59)."""
     A = np.array([[0.0, 1.0], [-gains[0], -gains[1]]])
@@ -212,24 +216,25 @@ def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:
 
 
 def receptive_fields(
-    s1: float, s2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
+    rate1: float, rate2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
 ) -> list[float]:
-    """The 12 normalized fields Φ (eqs. 14-18), ordered (layer, block of s1, block of s2).
+    """The 12 normalized fields Φ (eqs. 14-18) of the FCMAC inputs ``rate1``, ``rate2`` [rad/s].
 
-    ``layers[m]`` = ((m1, 1/σ1², m2, 1/σ2²) for s1, (same) for s2). Far outside the
-    fields, where the products underflow, Φ is normalized in log space instead.
+    Ordered (layer, block of rate1, block of rate2); ``layers[m]`` = ((m1, 1/σ1², m2,
+    1/σ2²) for rate1, (same) for rate2). Far outside the fields, where the products
+    underflow, Φ is normalized in log space instead.
     """
     exp = math.exp
     raw: list[float] = []
     for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
-        a1 = exp(-(s1 - ma) * (s1 - ma) * ia)
-        a2 = exp(-(s1 - mb) * (s1 - mb) * ib)
-        b1 = exp(-(s2 - mc) * (s2 - mc) * ic)
-        b2 = exp(-(s2 - md) * (s2 - md) * id_)
+        a1 = exp(-(rate1 - ma) * (rate1 - ma) * ia)
+        a2 = exp(-(rate1 - mb) * (rate1 - mb) * ib)
+        b1 = exp(-(rate2 - mc) * (rate2 - mc) * ic)
+        b2 = exp(-(rate2 - md) * (rate2 - md) * id_)
         raw += (a1 * b1, a1 * b2, a2 * b1, a2 * b2)
     total = sum(raw)
     if total < _TINY_TOTAL:
-        return _receptive_fields_log(s1, s2, layers)
+        return _receptive_fields_log(rate1, rate2, layers)
     inv = 1.0 / total
     return [r * inv for r in raw]
 
@@ -240,15 +245,15 @@ _TINY_TOTAL = 1e-200
 
 
 def _receptive_fields_log(
-    s1: float, s2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
+    rate1: float, rate2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
 ) -> list[float]:
     """``receptive_fields`` by log-sum-exp: the largest field is exp(0) = 1 before scaling."""
     logs: list[float] = []
     for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
-        a1 = -(s1 - ma) * (s1 - ma) * ia
-        a2 = -(s1 - mb) * (s1 - mb) * ib
-        b1 = -(s2 - mc) * (s2 - mc) * ic
-        b2 = -(s2 - md) * (s2 - md) * id_
+        a1 = -(rate1 - ma) * (rate1 - ma) * ia
+        a2 = -(rate1 - mb) * (rate1 - mb) * ib
+        b1 = -(rate2 - mc) * (rate2 - mc) * ic
+        b2 = -(rate2 - md) * (rate2 - md) * id_
         logs += (a1 + b1, a1 + b2, a2 + b1, a2 + b2)
     top = max(logs)
     raw = [math.exp(v - top) for v in logs]
@@ -310,7 +315,7 @@ class Fcmac:
         self,
         w_g: tuple[tuple[float, ...], ...],
         phi: list[float],
-        s: tuple[float, float],
+        epb: tuple[float, float],
         tau: tuple[float, float],
         dt: float,
     ) -> tuple[tuple[float, ...], ...]:
@@ -320,7 +325,7 @@ class Fcmac:
         rows = []
         for idx, w_row in enumerate(w_g):
             i, j = divmod(idx, 2)
-            k = -dt * cfg.gamma_g[i] * s[i] * tau[j]
+            k = -dt * cfg.gamma_g[i] * epb[i] * tau[j]
             d = 1.0 - dt * cfg.sigma_g[i]
             rows.append(tuple([max(-bound, min(bound, d * w + k * p)) for w, p in zip(w_row, phi)]))  # noqa: B905
         return tuple(rows)
@@ -368,8 +373,8 @@ class Fcmac:
         de1 = dphi1_c - dphi1
         e2 = theta_d + eta2 - theta
         de2 = dtheta_c - dtheta
-        s1 = pb11 * e1 + pb12 * de1
-        s2 = pb21 * e2 + pb22 * de2
+        epb1 = pb11 * e1 + pb12 * de1
+        epb2 = pb21 * e2 + pb22 * de2
 
         if use_measured:
             phi = receptive_fields(dphi1, dtheta, self._layers)
@@ -381,11 +386,11 @@ class Fcmac:
 
         E1, E2 = state.E
         if robust == 1:  # sgn
-            ur1 = E1 * ((s1 > 0.0) - (s1 < 0.0))
-            ur2 = E2 * ((s2 > 0.0) - (s2 < 0.0))
+            ur1 = E1 * ((epb1 > 0.0) - (epb1 < 0.0))
+            ur2 = E2 * ((epb2 > 0.0) - (epb2 < 0.0))
         elif robust == 2:  # sat_B
-            ur1 = E1 * max(-1.0, min(1.0, s1 * inv_B))
-            ur2 = E2 * max(-1.0, min(1.0, s2 * inv_B))
+            ur1 = E1 * max(-1.0, min(1.0, epb1 * inv_B))
+            ur2 = E2 * max(-1.0, min(1.0, epb2 * inv_B))
         else:
             ur1 = ur2 = 0.0
 
@@ -409,20 +414,20 @@ class Fcmac:
 
         # adaptive laws, explicit Euler over dt
         if adapt_f:
-            k1 = -dt * gf1 * s1
-            k2 = -dt * gf2 * s2
+            k1 = -dt * gf1 * epb1
+            k2 = -dt * gf2 * epb2
             d1 = 1.0 - dt * sf1
             d2 = 1.0 - dt * sf2
             w_f1 = tuple([d1 * w + k1 * p for w, p in zip(w_f1, phi)])  # noqa: B905
             w_f2 = tuple([d2 * w + k2 * p for w, p in zip(w_f2, phi)])  # noqa: B905
         if w_g:
-            w_g = self._adapt_g(w_g, phi, (s1, s2), (tau1, tau2), dt)
+            w_g = self._adapt_g(w_g, phi, (epb1, epb2), (tau1, tau2), dt)
         if robust:
-            E1 += dt * (ge1 * abs(s1) - se1 * E1)
-            E2 += dt * (ge2 * abs(s2) - se2 * E2)
+            E1 += dt * (ge1 * abs(epb1) - se1 * E1)
+            E2 += dt * (ge2 * abs(epb2) - se2 * E2)
         eta1 += dt * (dphi1_c - dphi1_d)
         eta2 += dt * (dtheta_c - w_d)
 
         new_state = FcmacState((w_f1, w_f2), w_g, (E1, E2), (eta1, eta2), True)
-        info = StepInfo(e1, de1, e2, de2, s1, s2, fhat1, fhat2, E1, E2, ur1, ur2, saturated)
+        info = StepInfo(e1, de1, e2, de2, epb1, epb2, fhat1, fhat2, E1, E2, ur1, ur2, saturated)
         return (tau1, tau2), new_state, info

@@ -267,8 +267,8 @@ class FcmacNode(Node):
         self.pub_fhat.publish(msgs.vector3(ns, info.fhat1, info.fhat2))
         self.pub_E.publish(msgs.vector3(ns, info.E1, info.E2))
         self.pub_wnorm.publish(msgs.vector3(ns, *weight_norms(self.state)))
-        self.pub_e_phi.publish(msgs.vector3(ns, info.e_phi, info.de_phi, info.s1))
-        self.pub_e_theta.publish(msgs.vector3(ns, info.e_theta, info.de_theta, info.s2))
+        self.pub_e_phi.publish(msgs.vector3(ns, info.e_phi, info.de_phi, info.epb1))
+        self.pub_e_theta.publish(msgs.vector3(ns, info.e_theta, info.de_theta, info.epb2))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

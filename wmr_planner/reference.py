@@ -90,10 +90,10 @@ class Reference:
         d1 = self._pose(tc, 1) * inside[:, None]
         d2 = self._pose(tc, 2) * inside[:, None]
         theta = p[:, 2]
-        c, s = np.cos(theta), np.sin(theta)
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
         omega = d1[:, 2]
-        v = d1[:, 0] * c + d1[:, 1] * s
-        dv = d2[:, 0] * c + d2[:, 1] * s + omega * (-d1[:, 0] * s + d1[:, 1] * c)
+        v = d1[:, 0] * cos_t + d1[:, 1] * sin_t
+        dv = d2[:, 0] * cos_t + d2[:, 1] * sin_t + omega * (-d1[:, 0] * sin_t + d1[:, 1] * cos_t)
         return TrajectorySample(
             t=t_in,
             x=p[:, 0],

@@ -11,8 +11,8 @@ uncertainty Δf and disturbance d of Cases II-V. Kinematics (eq. 7):
 v = a φ̇1 + b θ̇, ẋ = v cos θ, ẏ = v sin θ, and φ̇2 = φ̇1 + 2 μb θ̇.
 
 The right-hand side is a plain function in the style of python-control's
-``updfcn(t, x, u, params)``; ``rk4_step`` integrates one fixed step with the torque and
-the acceleration offset held. Pure Python and numpy; no rclpy.
+``updfcn(t, x, u, params)``; ``Integrator.step`` advances one control period by
+fixed-step RK4 (in ``substeps`` steps) with the torque and the acceleration offset held. Pure Python and numpy; no rclpy.
 """
 
 from __future__ import annotations
