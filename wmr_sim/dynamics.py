@@ -12,7 +12,8 @@ v = a φ̇1 + b θ̇, ẋ = v cos θ, ẏ = v sin θ, and φ̇2 = φ̇1 + 2 μb 
 
 The right-hand side is a plain function in the style of python-control's
 ``updfcn(t, x, u, params)``; ``Integrator.step`` advances one control period by
-fixed-step RK4 (in ``substeps`` steps) with the torque and the acceleration offset held. Pure Python and numpy; no rclpy.
+fixed-step RK4 (in ``substeps`` steps) with the torque and the acceleration offset held.
+Pure Python and numpy; no rclpy.
 """
 
 from __future__ import annotations
