@@ -804,14 +804,14 @@ FCMAC_CASES: list[tuple[str, object, str]] = [
     ("g_guard", math.nan, "g_guard must be finite"),
     ("robust", "sign", "robust must be one of ['none', 'sgn', 'sat']"),
     ("robust", None, "robust must be one of"),
-    ("sat_boundary", 0.0, "sat_boundary must be > 0"),
-    ("sat_boundary", -0.05, "sat_boundary must be > 0"),
+    ("sat_boundary", 0.0, "sat_boundary must be in [1e-09, 1000000.0], got 0.0"),
+    ("sat_boundary", -0.05, "sat_boundary must be in [1e-09, 1000000.0], got -0.05"),
     ("initial_weight", math.nan, "initial_weight must be finite"),
     ("initial_weight", "0", "initial_weight must be a real number"),
     ("initial_E", [-1.0, 0.0], "initial_E[0] must be >= 0"),
     ("initial_E", [0.0], "initial_E must have 2 elements"),
-    ("torque_limit", 0.0, "torque_limit must be > 0"),
-    ("torque_limit", -10.0, "torque_limit must be > 0"),
+    ("torque_limit", 0.0, "torque_limit must be in [1e-06, 1000000.0], got 0.0"),
+    ("torque_limit", -10.0, "torque_limit must be in [1e-06, 1000000.0], got -10.0"),
     ("torque_limit", math.inf, "torque_limit must be finite"),
 ]
 

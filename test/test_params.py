@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import pytest
 from hypothesis import given
@@ -11,7 +12,7 @@ from hypothesis import strategies as st
 from wmr_fcmac.controller import FcmacConfig
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.convert import quaternion_to_yaw, unwrap_towards, yaw_to_quaternion
-from wmr_tracking.fields import FieldDoc
+from wmr_tracking.fields import FieldDoc, check_ranges, spec
 from wmr_tracking.ros.params import (
     ConfigError,
     descriptor,
@@ -39,8 +40,6 @@ def test_values_travel_flat_and_come_back_shaped() -> None:
 @pytest.mark.parametrize(
     ("raw", "default", "match"),
     [
-        (11.0, 1.0, r"parameter x must be in \[0.0, 10.0\], got 11.0"),
-        (-1, 1.0, r"must be in \[0.0, 10.0\], got -1"),
         (math.nan, 1.0, "parameter x must be finite, got nan"),
         ("1", 1.0, "parameter x must be a number, got '1'"),
         (True, 1.0, "parameter x must be a number, got True"),
@@ -55,6 +54,50 @@ def test_values_travel_flat_and_come_back_shaped() -> None:
 def test_refusals_name_the_parameter(raw: object, default: object, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         from_parameter_value("x", raw, default, DOC)
+
+
+@dataclass(frozen=True)
+class _Ranged:
+    x: float = spec("a gain", "1/s", low=0.0, high=10.0)
+    n: int = spec("a count", low=1, high=5)
+    pair: tuple[float, float] = spec("two gains", low=0.0, high=10.0)
+    free: float = spec("no range")
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+def test_the_conversion_leaves_the_range_to_the_config() -> None:
+    # the parameter layer converts only; the dataclass is the one place that refuses
+    assert from_parameter_value("x", 11.0, 1.0, DOC) == 11.0
+    assert from_parameter_value("x", -1, 1.0, DOC) == -1.0
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"x": 11.0}, r"^x must be in \[0.0, 10.0\], got 11.0$"),
+        ({"x": -1}, r"^x must be in \[0.0, 10.0\], got -1$"),
+        ({"x": math.nan}, r"^x must be finite, got nan$"),
+        ({"x": "1"}, r"^x must be a real number, got '1'$"),
+        ({"n": 0}, r"^n must be an integer in \[1, 5\], got 0$"),
+        ({"n": 6}, r"^n must be an integer in \[1, 5\], got 6$"),
+        ({"n": 2.0}, r"^n must be an integer, got 2.0$"),
+        ({"n": True}, r"^n must be an integer, got True$"),
+        ({"pair": (1.0, 10.5)}, r"^pair\[1\] must be in \[0.0, 10.0\], got 10.5$"),
+    ],
+)
+def test_check_ranges_refuses_what_the_field_doc_excludes(
+    changes: dict[str, object], match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        _Ranged(**{"x": 1.0, "n": 1, "pair": (0.0, 10.0), "free": -1e300, **changes})  # type: ignore[arg-type]
+
+
+def test_check_ranges_accepts_the_closed_range_and_stores_floats() -> None:
+    cfg = _Ranged(x=10, n=5, pair=(0.0, 10.0), free=-1e300)  # type: ignore[arg-type]
+    assert cfg.x == 10.0 and isinstance(cfg.x, float)
+    assert (cfg.n, cfg.pair, cfg.free) == (5, (0.0, 10.0), -1e300)
 
 
 def test_descriptor_carries_description_unit_range_and_read_only() -> None:

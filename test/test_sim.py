@@ -8,6 +8,7 @@ with numpy, the closed forms of eqs. 54-55 as printed, and a generic RK4 and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -32,6 +33,7 @@ from wmr_sim.dynamics import (
     wheel_centres,
 )
 from wmr_tracking.config import load_component
+from wmr_tracking.fields import field_doc
 
 FloatArray = npt.NDArray[np.float64]
 Vec7 = tuple[float, float, float, float, float, float, float]
@@ -260,24 +262,30 @@ def test_exact_singularity_needs_a_negative_platform_inertia() -> None:
     mu = PAPER["b"] / PAPER["a"]
     i_p_singular = mu**2 * i2 - (i1 - i_p)
     assert i_p_singular == pytest.approx(26.0 - 37.18, rel=1e-12)
-    with pytest.raises(ValueError, match=re.escape(": I_p must be > 0")):
+    with pytest.raises(ValueError, match=re.escape(": I_p must be in [0.001, 100000.0], got -11.")):
         robot_config({"I_p": i_p_singular})
 
 
 def test_near_singular_mass_matrix_is_rejected() -> None:
     # ρr, I_p, m_w and m'_w → 0: I1 − μb² I2 ≈ 1e-12 · I1, M is singular to working
-    # precision.
-    cfg = RobotConfig(
-        a=1.0,
-        b=1.0,
-        rho_r=1e-7,
-        length=1.0,
-        width=1.0,
-        m_p=1.0,
-        m_w=1e-13,
-        m_w_rim=1e-13,
-        I_p=1e-13,
-    )
+    # precision. RobotConfig refuses such masses (below their documented ranges), so
+    # the model's own guard is reached with a config built past its validation.
+    values = {
+        "a": 1.0,
+        "b": 1.0,
+        "rho_r": 1e-7,
+        "length": 1.0,
+        "width": 1.0,
+        "m_p": 1.0,
+        "m_w": 1e-13,
+        "m_w_rim": 1e-13,
+        "I_p": 1e-13,
+    }
+    with pytest.raises(ValueError, match=re.escape("rho_r must be in [0.001, 10.0], got 1e-07")):
+        RobotConfig(**values)
+    cfg = object.__new__(RobotConfig)
+    for name, value in values.items():
+        object.__setattr__(cfg, name, value)
     _, _, i1, i2 = inertias(params_of(cfg))
     assert abs(i1 - i2) < 1e-11 * i1
     with pytest.raises(ValueError, match="mass matrix M is singular"):
@@ -574,9 +582,13 @@ def test_default_sim_config() -> None:
 def _robot_cases() -> list[tuple[str, object, str]]:
     cases = []
     for name in (*ROBOT_FIELDS, "I_p"):
+        doc = field_doc(next(f for f in dataclasses.fields(RobotConfig) if f.name == name))
+        bounds = f"[{doc.low}, {doc.high}]"
         cases += [
-            (name, 0.0, f": {name} must be > 0"),
-            (name, -1.0, f": {name} must be > 0"),
+            (name, 0.0, f": {name} must be in {bounds}, got 0.0"),
+            (name, -1.0, f": {name} must be in {bounds}, got -1.0"),
+            (name, 1e-6, f": {name} must be in {bounds}, got 1e-06"),
+            (name, 1e6, f": {name} must be in {bounds}, got 1000000.0"),
             (name, math.nan, f": {name} must be finite"),
             (name, math.inf, f": {name} must be finite"),
             (name, "0.3", f": {name} must be a real number"),
@@ -616,9 +628,11 @@ SIM_CASES: list[tuple[str, object, str]] = [
     ("delta_f", [math.nan, 20.0], "delta_f[0] must be finite"),
     ("delta_f", [20.0, -math.inf], "delta_f[1] must be finite"),
     ("delta_f", 20.0, "delta_f must be a list of numbers"),
-    ("disturbance_amplitude", -1e-9, "disturbance_amplitude must be >= 0"),
+    ("disturbance_amplitude", -1e-9, "disturbance_amplitude must be in [0.0, 10000.0], got -1e-09"),
+    ("disturbance_amplitude", 1e5, "disturbance_amplitude must be in [0.0, 10000.0], got 100000.0"),
     ("disturbance_amplitude", math.nan, "disturbance_amplitude must be finite"),
-    ("disturbance_seed", -1, "disturbance_seed must be an integer >= 0"),
+    ("disturbance_seed", -1, "disturbance_seed must be an integer in [0, 2147483647], got -1"),
+    ("disturbance_seed", 2**40, "disturbance_seed must be an integer in [0, 2147483647], got 1099"),
     ("disturbance_seed", 1.5, "disturbance_seed must be an integer"),
     ("disturbance_seed", "3", "disturbance_seed must be an integer"),
 ]

@@ -31,7 +31,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 
 ROBUST_TERMS = ("none", "sgn", "sat")
 FCMAC_INPUTS = ("measured", "reference")
@@ -100,6 +100,7 @@ class FcmacConfig:
     torque_limit: float = spec("|τ1|, |τ2| are clipped to this", "N m", low=1e-6, high=1e6)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         gains = self.gains
         if isinstance(gains, str) or not isinstance(gains, list | tuple) or len(gains) != 2:
             raise ValueError(f"gains must be two rows (λ1, λ2), got {gains!r}")
@@ -125,12 +126,9 @@ class FcmacConfig:
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("gamma_f", "sigma_f", "gamma_g", "sigma_g", "gamma_e", "sigma_e"):
             set_(self, name, _pair(name, getattr(self, name)))
-        checks.in_range("g_guard", self.g_guard, 0.0, 0.99)
         checks.one_of("robust", self.robust, ROBUST_TERMS)
-        checks.positive("sat_boundary", self.sat_boundary)
         checks.finite("initial_weight", self.initial_weight)
         set_(self, "initial_E", _pair("initial_E", self.initial_E))
-        checks.positive("torque_limit", self.torque_limit)
 
 
 class PlanPoint(NamedTuple):

@@ -49,9 +49,8 @@ from wmr_fcmac.controller import (
     weight_norms,
 )
 from wmr_sim.dynamics import RobotModel
-from wmr_tracking import checks
 from wmr_tracking.convert import unwrap_towards
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
@@ -87,14 +86,13 @@ class FcmacNodeOptions:
     diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not isinstance(self.use_stamped, bool):
             raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
         for name in ("left_joint", "right_joint"):
             value = getattr(self, name)
             if not isinstance(value, str) or not value:
                 raise ValueError(f"{name} must be a non-empty string, got {value!r}")
-        checks.positive("odom_timeout", self.odom_timeout)
-        checks.integer("diagnostics_every", self.diagnostics_every, 1)
 
 
 class FcmacNode(Node):

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 
 INPUTS = ("de", "vartheta_e", "theta_e")
 """Input variables: distance [m], path angle [rad], heading error [rad]."""
@@ -123,6 +123,7 @@ class FuzzyConfig:
     rules: Mapping[str, Any] = spec("Table 1, the 84 rules (fuzzy.yaml)", read_only=True)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not isinstance(self.enabled, bool):
             raise ValueError(f"enabled must be true or false, got {self.enabled!r}")
         checks.one_of("and_operator", self.and_operator, AND_OPERATORS)

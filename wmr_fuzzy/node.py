@@ -26,8 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
-from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
@@ -46,9 +45,9 @@ class FuzzyNodeOptions:
     diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not isinstance(self.use_stamped, bool):
             raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
-        checks.integer("diagnostics_every", self.diagnostics_every, 1)
 
 
 class FuzzyNode(Node):

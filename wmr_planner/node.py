@@ -19,9 +19,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
-from wmr_tracking import checks
 from wmr_tracking.convert import s_to_ns
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
@@ -39,9 +38,9 @@ class PlannerNodeOptions:
     start_time: float = spec("ROS time of the plan's first pose", "s", low=0.0, high=1e9)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not isinstance(self.frame_id, str) or not self.frame_id:
             raise ValueError(f"frame_id must be a non-empty string, got {self.frame_id!r}")
-        checks.nonnegative("start_time", self.start_time)
 
 
 class PlannerNode(Node):

@@ -59,7 +59,7 @@ from scipy.linalg import null_space
 from scipy.optimize import minimize, minimize_scalar
 
 from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -108,8 +108,9 @@ class PlannerConfig:
     sample_period: float = spec("spacing of the published timed poses", "s", low=1e-4, high=10.0)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         points = _waypoint_tuple(self.waypoints)
-        scale = checks.positive("waypoint_scale", self.waypoint_scale)
+        scale = self.waypoint_scale
         for i in range(len(points) - 1):
             gap = math.dist(points[i], points[i + 1]) * scale
             if gap <= WAYPOINT_ATOL:
@@ -118,17 +119,11 @@ class PlannerConfig:
                     "remove one of them"
                 )
         object.__setattr__(self, "waypoints", points)
-        object.__setattr__(self, "waypoint_scale", scale)
         for name in ("start_direction", "goal_direction"):
             direction = checks.vector(name, getattr(self, name), 2)
             if math.hypot(*direction) == 0.0:
                 raise ValueError(f"{name} must be a non-zero vector, got {direction!r}")
             object.__setattr__(self, name, direction)
-        object.__setattr__(self, "kappa_max", checks.positive("kappa_max", self.kappa_max))
-        for name in ("segments_per_interval", "curvature_samples_per_segment"):
-            object.__setattr__(self, name, checks.integer(name, getattr(self, name), 1))
-        for name in ("v_max", "a_max", "omega_max", "sample_period"):
-            object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
 
     @property
     def scaled_waypoints(self) -> FloatArray:

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 
 
 @dataclass(frozen=True)
@@ -48,16 +48,13 @@ class RobotConfig:
         "platform inertia about its mass centre; null (0 as a ROS parameter) = uniform plate "
         "m_p (l² + b̄²)/12",
         "kg m²",
-        low=0.0,
+        low=1e-3,
         high=1e5,
         read_only=True,
     )
 
     def __post_init__(self) -> None:
-        for name in ("a", "b", "rho_r", "length", "width", "m_p", "m_w", "m_w_rim"):
-            object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
-        if self.I_p is not None:
-            object.__setattr__(self, "I_p", checks.positive("I_p", self.I_p))
+        check_ranges(self)
 
 
 @dataclass(frozen=True)
@@ -175,14 +172,11 @@ class SimConfig:
     )
 
     def __post_init__(self) -> None:
-        checks.in_range("control_rate", self.control_rate, 1.0, 100_000.0)
-        checks.integer("substeps", self.substeps, 1, 1000)
+        check_ranges(self)
         object.__setattr__(
             self, "initial_pose", checks.vector("initial_pose", self.initial_pose, 3)
         )
         object.__setattr__(self, "delta_f", checks.vector("delta_f", self.delta_f, 2))
-        checks.nonnegative("disturbance_amplitude", self.disturbance_amplitude)
-        checks.integer("disturbance_seed", self.disturbance_seed, 0)
 
     @property
     def period_ns(self) -> int:

@@ -43,7 +43,7 @@ from std_msgs.msg import Float64MultiArray
 from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel, SimConfig
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking import checks
-from wmr_tracking.fields import spec
+from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
@@ -97,13 +97,9 @@ class SimNodeOptions:
     right_joint: str = spec("name of the right wheel joint", read_only=True)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         checks.one_of("mode", self.mode, MODES)
         checks.one_of("lockstep_input", self.lockstep_input, LOCKSTEP_INPUTS)
-        checks.nonnegative("t_end", self.t_end)
-        checks.positive("torque_timeout", self.torque_timeout)
-        checks.nonnegative("max_lag", self.max_lag)
-        checks.positive("answer_timeout", self.answer_timeout)
-        checks.positive("startup_retry", self.startup_retry)
         wait = checks.vector("wait_for_subscribers", self.wait_for_subscribers, 2)
         if any(n < 0 or n != int(n) for n in wait):
             raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")

@@ -44,12 +44,20 @@ def in_range(name: str, value: object, low: float, high: float) -> float:
     return out
 
 
-def integer(name: str, value: object, low: int, high: int | None = None) -> int:
-    """Return ``value`` as an int, or raise if it is not an integer in ``[low, high]``."""
+def integer(name: str, value: object, low: int | None, high: int | None = None) -> int:
+    """Return ``value`` as an int, or raise if it is not an integer in ``[low, high]``.
+
+    A bound of ``None`` is open on that side.
+    """
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < low or (high is not None and value > high):
-        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+    if (low is not None and value < low) or (high is not None and value > high):
+        if high is None:
+            bound = f">= {low}"
+        elif low is None:
+            bound = f"<= {high}"
+        else:
+            bound = f"in [{low}, {high}]"
         raise ValueError(f"{name} must be an integer {bound}, got {value!r}")
     return value
 

@@ -3,9 +3,12 @@
 Each field of a component's frozen config becomes a parameter with a
 ``ParameterDescriptor`` built from the field's ``FieldDoc`` (description with unit,
 range, read-only). Nested tuples travel as flat double arrays and are reshaped like
-the default. Values are validated twice: against the documented range here, and by
-the dataclass itself. A bad value at start raises ``ConfigError`` naming the
-parameter; a bad value at run time is rejected with the reason.
+the default. Here a value is only converted to the field's type; the dataclass itself
+refuses a value outside the documented range (``fields.check_ranges``), as it does for
+a config file. The descriptor's range, from the same FieldDoc, is what
+``ros2 param describe`` shows (and rclpy checks it too). A bad value at start raises
+``ConfigError`` naming the parameter; a bad value at run time is rejected with the
+reason.
 
 ``python -m wmr_tracking.ros.params`` prints the README's parameter tables.
 """
@@ -83,7 +86,7 @@ def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:
                     from_value=int(max(low, -(2**62))), to_value=int(min(high, 2**62)), step=1
                 )
             ]
-        elif isinstance(value, float) or value is None:
+        elif isinstance(value, float):  # None (sent as 0): the range is the dataclass's
             desc.floating_point_range = [
                 FloatingPointRange(from_value=low, to_value=high, step=0.0)
             ]
@@ -99,7 +102,7 @@ def variable_rows(field: dataclasses.Field[Any]) -> bool:
 def from_parameter_value(
     name: str, raw: Any, default: Any, doc: FieldDoc, rows: bool = False
 ) -> Any:
-    """Convert a parameter value back to the field's type, checking the documented range.
+    """Convert a parameter value back to the field's type (the config checks its range).
 
     With ``rows`` (a table of any number of rows, such as the waypoints) a flat list of
     any whole number of rows is taken; the config itself decides how many it accepts.
@@ -119,8 +122,6 @@ def from_parameter_value(
             raise ConfigError(f"parameter {name} must be an integer, got {raw!r}")
         if isinstance(raw, float) and not math.isfinite(raw):
             raise ConfigError(f"parameter {name} must be finite, got {raw!r}")
-        if (doc.low is not None and raw < doc.low) or (doc.high is not None and raw > doc.high):
-            raise ConfigError(f"parameter {name} must be in [{doc.low}, {doc.high}], got {raw!r}")
         if default is None or isinstance(default, float):
             return None if default is None and raw == 0 else float(raw)
         return int(raw)
