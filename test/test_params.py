@@ -95,7 +95,7 @@ def test_check_ranges_refuses_what_the_field_doc_excludes(
 
 
 def test_check_ranges_accepts_the_closed_range_and_stores_floats() -> None:
-    cfg = _Ranged(x=10, n=5, pair=(0.0, 10.0), free=-1e300)  # type: ignore[arg-type]
+    cfg = _Ranged(x=10, n=5, pair=(0.0, 10.0), free=-1e300)
     assert cfg.x == 10.0 and isinstance(cfg.x, float)
     assert (cfg.n, cfg.pair, cfg.free) == (5, (0.0, 10.0), -1e300)
 

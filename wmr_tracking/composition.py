@@ -69,16 +69,23 @@ def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Path:
 
 
 def load_scenario(
-    name_or_path: str | os.PathLike[str] | None = None,
+    name_or_path: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    source: str | None = None,
 ) -> Scenario:
     """Compose a scenario; ``None`` gives the defaults alone (scenario name "defaults").
 
-    ``overrides`` (per component) are applied after the scenario file's own.
+    ``name_or_path`` is a scenario file, a name in ``config/scenarios``, or a scenario's
+    mapping itself (what a scenario file holds; ``source`` then names it in errors, and
+    its name defaults to ``source``). ``overrides`` (per component) are applied after the
+    scenario's own.
     """
     if name_or_path is None:
         data: dict[str, Any] = {"name": "defaults"}
         source = "defaults"
+    elif isinstance(name_or_path, Mapping):
+        data = dict(name_or_path)
+        source = source or "scenario"
     else:
         path = resolve_scenario(name_or_path)
         data = load_yaml(path)
@@ -99,8 +106,9 @@ def load_scenario(
     paper = data.get("paper") or {}
     if not isinstance(paper, Mapping):
         raise ValueError(f"{source}: paper must be a mapping, got {paper!r}")
+    fallback = source if isinstance(name_or_path, Mapping) else Path(source).stem
     return Scenario(
-        name=str(data.get("name") or Path(source).stem),
+        name=str(data.get("name") or fallback),
         description=str(data.get("description") or ""),
         paper=dict(paper),
         t_end=t_end,

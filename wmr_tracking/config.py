@@ -69,10 +69,24 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
             raise ValueError(yaml_error(str(file), err)) from None
         except UnicodeDecodeError as err:
             raise ValueError(f"{file}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    return _mapping(data, str(file))
+
+
+def parse_yaml(text: str, source: str) -> dict[str, Any]:
+    """A YAML mapping from ``text`` (empty: an empty mapping); errors name ``source``."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ValueError(yaml_error(source, err)) from None
+    return _mapping(data, source)
+
+
+def _mapping(data: Any, source: str) -> dict[str, Any]:
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ValueError(f"{file}: expected a mapping at the top level, got {type(data).__name__}")
+        kind = type(data).__name__
+        raise ValueError(f"{source}: expected a mapping at the top level, got {kind}")
     return data
 
 

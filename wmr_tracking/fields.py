@@ -65,8 +65,8 @@ def check_ranges(config: Any) -> None:
     Called first in every config's ``__post_init__``: this is the one place a documented
     range is enforced. Raises ``ValueError`` naming the field, the value and the range. An
     ``int`` field must hold an integer (``checks.integer``); a scalar float field is
-    stored as a float; ``None`` passes where the field's type allows it (``float | None``); a list or tuple is
-    checked element by element (its shape is the config's own check).
+    stored as a float; ``None`` passes where the field's type allows it (``float | None``);
+    a list or tuple is checked element by element (its shape is the config's own check).
     """
     for field in dataclasses.fields(config):
         doc = field_doc(field)

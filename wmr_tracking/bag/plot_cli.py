@@ -28,9 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +37,7 @@ from typing import Any
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_run
 from wmr_tracking.bag.storage import BagError
 from wmr_tracking.composition import Scenario, load_scenario
+from wmr_tracking.config import parse_yaml
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 from wmr_tracking.series import TrackingSeries
 
@@ -69,10 +68,9 @@ def scenario_of(info: RunInfo | None, scenario_arg: str | None, bag: Path) -> Sc
                 f"bag {bag} carries no {RUN_INFO_TOPIC} (it was not recorded with "
                 "the launcher's --record): give --scenario NAME"
             )
-        with tempfile.TemporaryDirectory(prefix="wmr-plot-") as tmp:
-            path = Path(tmp) / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', info.scenario)}.yaml"
-            path.write_text(info.scenario_yaml, encoding="utf-8")
-            return load_scenario(path)
+        source = f"{RUN_INFO_TOPIC} scenario_yaml"
+        data = parse_yaml(info.scenario_yaml, source)
+        return load_scenario({"name": info.scenario, **data}, source=source)
     except (FileNotFoundError, ValueError) as exc:
         raise PlotError(f"scenario of bag {bag}: {exc}") from None
 
