@@ -191,6 +191,41 @@ def test_just_inside_is_accepted_and_just_outside_refused_everywhere(
                 dataclasses.replace(cfg, **{field.name: value})
 
 
+@pytest.mark.parametrize(
+    ("where", "name", "value"),
+    [("sim", "disturbance_seed", 2**40), ("robot", "a", 1e-6), ("planner", "v_max", 1e5)],
+)
+def test_the_values_of_issue_8_are_refused_everywhere(
+    where: str, name: str, value: Any, context: Context
+) -> None:
+    cfg = next(c for w, c in CONFIGS if w == where)
+    assert not check_alike(context, where, cfg, name, value)
+
+
+@pytest.mark.parametrize("where_cfg", CONFIGS, ids=lambda c: type(c[1]).__name__)
+def test_a_running_node_takes_and_refuses_the_same_edges(
+    where_cfg: tuple[str, Any], context: Context
+) -> None:
+    _, cfg = where_cfg
+    node = Node("range_probe", context=context)
+    try:
+        params = ConfigParameters(node, cfg)
+        for field in dataclasses.fields(cfg):
+            if field_doc(field).read_only:
+                continue
+            for value, ok in edges(field):
+                result = node.set_parameters([Parameter(field.name, value=value)])[0]
+                assert result.successful is ok, (field.name, value, result.reason)
+                if ok:
+                    assert getattr(params.config, field.name) == value
+                else:
+                    assert field.name in result.reason, result.reason
+            default = to_parameter_value(getattr(cfg, field.name))
+            assert node.set_parameters([Parameter(field.name, value=default)])[0].successful
+    finally:
+        node.destroy_node()
+
+
 def _near_bounds(field: dataclasses.Field[Any]) -> st.SearchStrategy[Any]:
     doc = field_doc(field)
     bounds = [b for b in (doc.low, doc.high) if b is not None]
