@@ -234,7 +234,7 @@ def _near_bounds(field: dataclasses.Field[Any]) -> st.SearchStrategy[Any]:
     return st.one_of(
         *(
             st.floats(b - 1e-3 * max(abs(b), 1.0), b + 1e-3 * max(abs(b), 1.0))
-            | st.floats(b * (1 - 2e-6), b * (1 + 2e-6))  # within rclpy's own edge tolerance
+            | st.floats(b - 2e-6 * abs(b), b + 2e-6 * abs(b))  # within rclpy's edge tolerance
             for b in bounds
         )
     )
