@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import pytest
+
+if TYPE_CHECKING:
+    from test.test_nodes import Harness
 
 # Every ROS participant this test session makes, in-process or in a child, stays on
 # this machine and in a domain no other session on the machine is likely to use.
@@ -11,3 +18,24 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_PYTHON_CHECK_FIELDS"] = "1"
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+
+@pytest.fixture
+def harness() -> Iterator[Harness]:
+    """In-process nodes on a context of their own, on a fresh domain; closed afterwards."""
+    import rclpy
+    from rclpy.context import Context
+
+    from test.rosgraph import fresh_domain
+    from test.test_nodes import Harness
+
+    context = Context()
+    rclpy.init(context=context, domain_id=fresh_domain())
+    h: Harness | None = None
+    try:
+        h = Harness(context)
+        yield h
+    finally:
+        if h is not None:
+            h.close()
+        rclpy.shutdown(context=context)

@@ -13,7 +13,7 @@ import math
 import re
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,21 +51,6 @@ MALFORMED_LINE = (
     ":3:6: invalid YAML: expected ',' or ']', but got ':' "
     "(while parsing a flow sequence started at line 2)"
 )
-
-
-@pytest.fixture
-def harness() -> Iterator[Harness]:
-    """Nodes on a context of their own, on a fresh domain (as in test_nodes)."""
-    context = Context()
-    rclpy.init(context=context, domain_id=fresh_domain())
-    h: Harness | None = None
-    try:
-        h = Harness(context)
-        yield h
-    finally:
-        if h is not None:
-            h.close()
-        rclpy.shutdown(context=context)
 
 
 @pytest.fixture

@@ -9,18 +9,14 @@ fcmac_node, with sim_node in lockstep and no planner_node, in this process.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from test.rosgraph import fresh_domain
 from test.test_nodes import Harness, params
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
@@ -34,21 +30,6 @@ from wmr_tracking.ros.reference import PLAN_QOS
 PLANNER = load_scenario(None).planner
 SPACING = 0.05  # Nav2's costmap resolution [m]
 OFFSET = 0.02  # the robot starts this far to the left of the path's start [m]
-
-
-@pytest.fixture
-def harness() -> Iterator[Harness]:
-    """Nodes on a context of their own, on a fresh domain (as in test_nodes)."""
-    context = Context()
-    rclpy.init(context=context, domain_id=fresh_domain())
-    h: Harness | None = None
-    try:
-        h = Harness(context)
-        yield h
-    finally:
-        if h is not None:
-            h.close()
-        rclpy.shutdown(context=context)
 
 
 def nav2_polyline(length: float = 4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +32,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from test.rosgraph import fresh_domain
 from wmr_fcmac.controller import Fcmac, FcmacState, Observation, PlanPoint
 from wmr_fcmac.node import MAX_STEP_S, FcmacNode
 from wmr_fuzzy.compensator import FuzzyCompensator
@@ -120,20 +119,6 @@ class Harness:
 
 ERROR = int(Log.ERROR)
 WARN = int(Log.WARN)
-
-
-@pytest.fixture
-def harness() -> Iterator[Harness]:
-    context = Context()
-    rclpy.init(context=context, domain_id=fresh_domain())
-    h: Harness | None = None
-    try:
-        h = Harness(context)
-        yield h
-    finally:
-        if h is not None:
-            h.close()
-        rclpy.shutdown(context=context)
 
 
 def params(**values: Any) -> list[Parameter]:
