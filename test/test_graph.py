@@ -224,6 +224,10 @@ def test_lockstep_reproduces_headless(
 # ---- 4. a controller killed mid-run and restarted -------------------------------------
 
 
+ZERO_STEPS = 12
+"""Zero-torque steps the sim takes before the controller is restarted (about 3 s of wall time)."""
+
+
 def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) -> None:
     """SIGKILL fcmac_node at t ≈ 2 s; the sim steps on with zero torque; a new one takes over."""
     scenario = write_scenario(
@@ -278,6 +282,15 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
         fcmac.signal(signal.SIGKILL)
         assert wait_exit(fcmac, 10.0) == -signal.SIGKILL
         killed_ns = last()
+
+        def zero_steps_since_kill() -> int:
+            return sum(1 for ns, tau in effort.items() if ns > killed_ns and tau == (0.0, 0.0))
+
+        # a dead controller for a known stretch of sim time (lockstep time stands still
+        # between the sim's zero-torque steps): ZERO_STEPS steps of 5 ms, whatever the load
+        probe.spin_until(
+            lambda: zero_steps_since_kill() >= ZERO_STEPS, 60.0, f"{ZERO_STEPS} zero-torque steps"
+        )
         restarted = stack.enter_context(ros_process(fcmac_cmd, probe.domain))
         probe.spin_until(
             lambda: last() >= t_end * 1e9 and max(effort) >= t_end * 1e9,
@@ -290,7 +303,7 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
 
     # the sim stepped on with zero torque while no controller answered, and said so
     zero_steps = [ns for ns, tau in effort.items() if ns > killed_ns and tau == (0.0, 0.0)]
-    assert len(zero_steps) >= 3, "no zero-torque steps after the kill"
+    assert len(zero_steps) >= ZERO_STEPS, "no zero-torque steps after the kill"
     # (throttled to one line per 2 s; on a busy machine a slow answer before the kill can
     # take that line, so only its presence is asserted)
     logged = re.findall(

@@ -49,8 +49,11 @@ messages it has not taken beyond this depth (with 1000, ``make demo`` lost 653 o
 recorder is behind; 100,000 is about a whole fig9_a run at 1 kHz.
 """
 
-DRAIN_TIMEOUT_S = 5.0
+DRAIN_TIMEOUT_S = 30.0
 """Longest time spent, after a stop, taking messages the middleware already holds [s]."""
+
+DRAIN_IDLE_S = 0.25
+"""The drain ends once no message has come for this long [s] of continuous spinning."""
 
 _IDLE_WAIT_S = 0.05
 
@@ -176,15 +179,29 @@ class BagRecorder(Node):
         self._timer.cancel()  # type: ignore[no-untyped-call, unused-ignore]
 
 
-def drain(executor: SingleThreadedExecutor, recorder: BagRecorder, timeout_s: float) -> None:
-    """Take every message already received until none is left or ``timeout_s`` [s] passed."""
+def drain(
+    executor: SingleThreadedExecutor,
+    recorder: BagRecorder,
+    timeout_s: float,
+    idle_s: float = DRAIN_IDLE_S,
+) -> None:
+    """Take every message already received: until none came for ``idle_s`` [s], or ``timeout_s``.
+
+    Idleness is wall time without a message, not a count of empty spins: a spin can
+    wake for something else (a guard condition, the cancelled discovery timer) while a
+    recorder that fell behind a fast graph still has thousands of messages queued.
+    """
     recorder.stop_discovery()
-    deadline = time.monotonic() + timeout_s
-    idle = 0
-    while idle < 2 and time.monotonic() < deadline and recorder.failure is None:
-        before = recorder.received
+    start = time.monotonic()
+    deadline = start + timeout_s
+    count, changed = recorder.received, start
+    while recorder.failure is None:
+        now = time.monotonic()
+        if now >= deadline or now - changed >= idle_s:
+            break
         executor.spin_once(timeout_sec=_IDLE_WAIT_S)
-        idle = idle + 1 if recorder.received == before else 0
+        if recorder.received != count:
+            count, changed = recorder.received, time.monotonic()
 
 
 def record(
