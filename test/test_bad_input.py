@@ -380,7 +380,7 @@ FOUR = [0.0, 0.0, 4.0, 2.0, 8.0, 0.0, 12.0, 2.0]
 def test_waypoints_parameter_takes_any_number(harness: Harness) -> None:
     from nav_msgs.msg import Path as PathMsg
 
-    from wmr_tracking.ros.reference import PLAN_QOS
+    from wmr_tracking.ros.qos import PLAN_QOS
 
     plans = harness.collect(PathMsg, "plan", PLAN_QOS)
     node: PlannerNode = harness.add(

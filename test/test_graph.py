@@ -28,7 +28,7 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from test.rosgraph import RosProcess, fresh_domain, ros_process
@@ -36,7 +36,8 @@ from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args, run_graph
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
+from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.scenario import run_metrics
 
 pytestmark = pytest.mark.graph
@@ -44,7 +45,6 @@ pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[1]
 LAUNCHER = REPO / "launch" / "tracking.py"
 EXECUTABLES = (*NODES, "scenario", "bag_record", "bag_play")
-STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 # topic -> type of everything the four nodes publish (the diagnostics included)
 TOPICS = {

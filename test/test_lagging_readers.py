@@ -27,11 +27,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from test.rosgraph import fresh_domain, ros_process
-from wmr_sim.node import STATE_QOS
 from wmr_tracking.bag.storage import BagReader
 from wmr_tracking.launcher import resolve_executable
 from wmr_tracking.observer import Observer, run_depth
 from wmr_tracking.ros import msgs
+from wmr_tracking.ros.qos import STATE_QOS
 
 STEPS = 3000
 PERIOD_NS = 5_000_000

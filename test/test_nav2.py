@@ -25,7 +25,7 @@ from wmr_planner.untimed import fit_path, is_untimed, polyline_distance, time_un
 from wmr_sim.node import SimNode
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.reference import PLAN_QOS
+from wmr_tracking.ros.qos import PLAN_QOS
 
 PLANNER = load_scenario(None).planner
 SPACING = 0.05  # Nav2's costmap resolution [m]

@@ -42,7 +42,7 @@ from wmr_sim.dynamics import RobotModel
 from wmr_sim.node import SimNode
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.reference import PLAN_QOS
+from wmr_tracking.ros.qos import PLAN_QOS
 
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ROSOUT_QOS = QoSProfile(

@@ -54,11 +54,9 @@ from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
-from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
+from wmr_tracking.ros.reference import PlanHolder
 
-# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
-# yet, since reliable KEEP_LAST has no flow control.
-STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 # The inputs keep only the newest message: in lockstep one state is in flight, so a queue
 # of more means the sim stepped on without this node (e.g. while it was starting), and
 # answering those old states would each make the sim step again: several states in

@@ -23,18 +23,14 @@ from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
-from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
-
-# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
-# yet, since reliable KEEP_LAST has no flow control.
-STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
+from wmr_tracking.ros.reference import PlanHolder
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from nav_msgs.msg import Path
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
@@ -24,10 +23,7 @@ from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
-
-PLAN_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
+from wmr_tracking.ros.qos import PLAN_QOS
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,6 @@ from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -49,10 +48,8 @@ from wmr_tracking.fields import check_ranges, spec
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.qos import STATE_QOS
 
-# Deep history: publishers keep what a slow observer (a recorder, the launcher) has not taken
-# yet, since reliable KEEP_LAST has no flow control.
-STATE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 MODES = ("lockstep", "realtime")
 LOCKSTEP_INPUTS = ("stamped", "plain")
 

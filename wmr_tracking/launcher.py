@@ -305,7 +305,7 @@ def run_graph(
     from wmr_tracking.bag.storage import BagError, check_output_path
     from wmr_tracking.observer import Observer, run_depth
     from wmr_tracking.ros.node_main import localhost_default, make_executor
-    from wmr_tracking.ros.reference import PLAN_QOS
+    from wmr_tracking.ros.qos import PLAN_QOS
 
     localhost_default()
     if executor_kind is None:

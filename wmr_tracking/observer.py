@@ -27,10 +27,11 @@ from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.reference import PLAN_QOS, PlanHolder
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
+from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.series import RunTables, TrackingSeries
 
-OBSERVER_DEPTH = 5000
+OBSERVER_DEPTH = STATE_DEPTH
 """Default history depth of the per-step subscriptions [messages] (the publishers')."""
 
 

@@ -12,16 +12,11 @@ from collections.abc import Callable
 import numpy as np
 from nav_msgs.msg import Path
 from rclpy.impl.rcutils_logger import RcutilsLogger
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from wmr_planner.reference import Reference
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.untimed import is_untimed, time_untimed
 from wmr_tracking.ros import msgs
-
-PLAN_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
 
 FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
 RefPoint = tuple[float, float, float, float, float, float, float, float]
