@@ -128,7 +128,8 @@ def main() -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from wmr_tracking.observer import Observer, header_stamp_ns
+    from wmr_tracking.observer import Observer
+    from wmr_tracking.ros.cdr import stamp_ns
 
     work = Path(tempfile.mkdtemp(prefix="wmr-bench-rt-"))
     scenario_path = scenario_at(args.scenario, args.rate, work)
@@ -144,9 +145,7 @@ def main() -> int:
     rows: dict[int, tuple[int, int]] = {}  # stamp -> (source, receive) of its first message
 
     def on_odom(data: bytes, info: Any) -> None:
-        rows.setdefault(
-            header_stamp_ns(data), (info["source_timestamp"], info["received_timestamp"])
-        )
+        rows.setdefault(stamp_ns(data), (info["source_timestamp"], info["received_timestamp"]))
 
     deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)  # type: ignore[no-untyped-call, unused-ignore]
     # a callback of two arguments gets the MessageInfo (source and receive timestamps)

@@ -24,7 +24,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.timing import TrajectorySample, plan, sample
-from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, s_to_ns, yaw_roundtrip
+from wmr_tracking.convert import quaternion_to_yaw, s_to_ns, time_to_ns, yaw_roundtrip
 
 MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""
@@ -155,7 +155,7 @@ def plan_from_poses(poses: Sequence[Any], untimed: bool = False) -> PublishedPla
         if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
             raise ValueError(f"pose {i} has a zero quaternion")
         stamp = pose.header.stamp
-        t_ns[i] = int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+        t_ns[i] = time_to_ns(stamp)
         xs[i] = p.x
         ys[i] = p.y
         th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)

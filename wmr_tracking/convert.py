@@ -7,11 +7,36 @@ yaw-only quaternions. Pure Python and numpy.
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 NS_PER_S = 1_000_000_000
+"""Nanoseconds per second: the one constant every (sec, nanosec) conversion uses."""
+
+
+class Stamp(Protocol):
+    """A builtin_interfaces/Time: rclpy's, or a bag's message as rosbags deserializes it."""
+
+    @property
+    def sec(self) -> int:
+        """Whole seconds."""
+
+    @property
+    def nanosec(self) -> int:
+        """Nanoseconds within the second."""
+
+
+def ns_to_sec_nanosec(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of integer nanoseconds, the fields of a builtin_interfaces/Time."""
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    return sec, nanosec
+
+
+def time_to_ns(stamp: Stamp) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time (sec, nanosec)."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def ns_to_s(ns: int) -> float:

@@ -15,7 +15,6 @@ messages are kept until the end anyway, so a deep queue costs no more memory.
 
 from __future__ import annotations
 
-import struct
 import time
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
@@ -41,13 +40,6 @@ def run_depth(steps: int) -> int:
     The margin covers the first state, which the sim re-publishes until it is answered.
     """
     return max(OBSERVER_DEPTH, steps + 1000)
-
-
-def header_stamp_ns(data: bytes) -> int:
-    """The header stamp [ns] of a serialized message that starts with std_msgs/Header."""
-    little = data[1] & 1
-    sec, nanosec = struct.unpack_from("<iI" if little else ">iI", data, 4)
-    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 class Observer(Node):
@@ -81,7 +73,7 @@ class Observer(Node):
 
     def _on_odom_raw(self, data: bytes) -> None:
         self._raw["odom"].append(data)
-        ns = header_stamp_ns(data)
+        ns = cdr.stamp_ns(data)
         now = time.monotonic()
         if self.last_ns < 0:
             self.first_ns = ns

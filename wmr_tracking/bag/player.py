@@ -30,10 +30,10 @@ from wmr_tracking.bag.ros_common import (
     to_rclpy_qos,
 )
 from wmr_tracking.bag.storage import BagReader
+from wmr_tracking.convert import NS_PER_S, ns_to_sec_nanosec
 
 _MAX_SLEEP_S = 0.05
 CLOCK_TOPIC = "/clock"
-_NS_PER_S = 1_000_000_000
 
 
 class PlayError(Exception):
@@ -162,7 +162,7 @@ class BagPlayer(Node):
         if self._clock_pub is None:
             return
         msg = self._clock_cls()
-        msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, _NS_PER_S)
+        msg.clock.sec, msg.clock.nanosec = ns_to_sec_nanosec(bag_ns)
         self._clock_pub.publish(msg)
 
     def play(self, should_stop: Callable[[], bool]) -> int:
@@ -178,7 +178,7 @@ class BagPlayer(Node):
         if not _sleep_until(time.monotonic_ns() + round(opts.delay_s * 1e9), should_stop):
             return self.published
         t0 = self._reader.start_ns
-        clock_period = round(_NS_PER_S / opts.clock_hz) if opts.clock_hz > 0 else 0
+        clock_period = round(NS_PER_S / opts.clock_hz) if opts.clock_hz > 0 else 0
         while True:
             wall0 = time.monotonic_ns()
             next_clock = wall0
@@ -218,4 +218,4 @@ def _sleep_until(deadline_ns: int, should_stop: Callable[[], bool]) -> bool:
         remaining = deadline_ns - time.monotonic_ns()
         if remaining <= 0:
             return True
-        time.sleep(min(remaining / _NS_PER_S, _MAX_SLEEP_S))
+        time.sleep(min(remaining / NS_PER_S, _MAX_SLEEP_S))

@@ -27,6 +27,8 @@ from rosbags.interfaces import (
     QosTime,
 )
 
+from wmr_tracking.convert import NS_PER_S, ns_to_sec_nanosec
+
 INFINITE_NS = 2**63 - 1
 """``RMW_DURATION_INFINITE`` [ns]."""
 
@@ -61,12 +63,11 @@ def message_class(type_name: str) -> Any:
 
 def _qos_time(ns: int) -> QosTime:
     """``ns`` [ns] as a QoS duration, clamped to infinite."""
-    sec, nsec = divmod(min(ns, INFINITE_NS), 1_000_000_000)
-    return QosTime(sec, nsec)
+    return QosTime(*ns_to_sec_nanosec(min(ns, INFINITE_NS)))
 
 
 def _ns(time: QosTime) -> int:
-    return min(time.sec * 1_000_000_000 + time.nsec, INFINITE_NS)
+    return min(time.sec * NS_PER_S + time.nsec, INFINITE_NS)
 
 
 def from_rclpy_qos(qos: QoSProfile) -> Qos:

@@ -17,18 +17,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from wmr_planner.reference import PublishedPlan, plan_from_poses
-from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, yaw_to_quaternion
+from wmr_tracking.convert import ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
+from wmr_tracking.convert import time_to_ns as time_to_ns
 
 
 def ns_to_time(ns: int) -> Time:
     """builtin_interfaces/Time of integer nanoseconds (>= 0)."""
-    sec, nanosec = divmod(int(ns), NS_PER_S)
+    sec, nanosec = ns_to_sec_nanosec(ns)
     return Time(sec=sec, nanosec=nanosec)
-
-
-def time_to_ns(stamp: Time) -> int:
-    """Integer nanoseconds of a builtin_interfaces/Time."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def clock(ns: int) -> Clock:
