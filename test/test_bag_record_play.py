@@ -65,7 +65,7 @@ from std_msgs.msg import String
 
 from test.rosgraph import fresh_domain, python_module, ros_process
 from wmr_tracking.bag import qos as q
-from wmr_tracking.bag.cli import play_main, record_main
+from wmr_tracking.bag.cli import _split_ros_args, play_main, record_main
 from wmr_tracking.bag.player import select_topics
 from wmr_tracking.bag.ros_common import from_rclpy_qos, to_rclpy_qos
 from wmr_tracking.bag.storage import BagReader, BagWriter, MessageDefinition
@@ -669,6 +669,21 @@ def test_bad_ros_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert record_main(argv) == 2
     assert "bag_record: error: invalid ROS arguments: ['--no-such-flag']" in capsys.readouterr().err
     assert not (tmp_path / "bag").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "ours"),
+    [
+        (["-a", "-o", "b"], ["-a", "-o", "b"]),
+        (["-a", "--ros-args", "-r", "__ns:=/x"], ["-a"]),
+        (["-a", "--ros-args", "-p", "a:=1", "--", "-o", "b"], ["-a", "-o", "b"]),
+        (["-a", "--ros-args", "--no-such-flag"], ["-a"]),  # rclpy.init reports it
+    ],
+)
+def test_ros_arguments_are_split_as_rclpy_splits_them(argv: list[str], ours: list[str]) -> None:
+    args, ros = _split_ros_args(argv)
+    assert args == ours
+    assert ros == (None if "--ros-args" not in argv else ["wmr_tracking_bag", *argv])
 
 
 def test_launchers_run(tmp_path: Path) -> None:

@@ -18,12 +18,22 @@ from wmr_tracking.signals import run_entry_point, stop_on_signals
 
 
 def _split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str] | None]:
-    """Split ``argv`` at ``--ros-args``: (ours, rclpy's or None)."""
+    """(our arguments, the command line for ``rclpy.init`` or None without ``--ros-args``).
+
+    Ours are what ``rclpy.utilities.remove_ros_args`` leaves (``--ros-args ... --`` blocks
+    removed). Invalid ROS arguments are reported by ``rclpy.init`` (exit code 2), after
+    our own usage checks: until then, ours are those before ``--ros-args``.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
     if "--ros-args" not in args:
         return args, None
-    i = args.index("--ros-args")
-    return args[:i], ["wmr_tracking_bag", *args[i:]]
+    from rclpy.utilities import remove_ros_args
+
+    full = ["wmr_tracking_bag", *args]
+    try:
+        return remove_ros_args(full)[1:], full
+    except RuntimeError:  # rclpy's UnknownROSArgsError, RCLInvalidROSArgsError
+        return args[: args.index("--ros-args")], full
 
 
 def _error(prog: str, text: object) -> int:
