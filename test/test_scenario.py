@@ -224,6 +224,14 @@ def test_vectorized_and_scalar_reference_agree_bitwise() -> None:
         one = reference.evaluate(float(t))
         for name in ("x", "y", "theta", "v", "omega", "dv", "domega", "s"):
             assert getattr(one, name)[0] == getattr(whole, name)[i], (name, t)
+    # the nodes' RefPoint table holds the same numbers, by name
+    points = reference.points(grid)
+    assert len(points) == grid.size
+    for i, point in enumerate(points):
+        assert point == reference.points(float(grid[i]))[0]
+        for name in ("x", "y", "theta", "v", "omega", "dv", "domega", "s"):
+            value = getattr(point, name)
+            assert type(value) is float and value == getattr(whole, name)[i], (name, i)
 
 
 def test_reference_matches_the_planner_it_was_sampled_from() -> None:

@@ -204,7 +204,7 @@ class FcmacNode(Node):
         self._forget_up_to(ns)
         theta, dtheta = odom
         self._theta = theta if self._theta is None else unwrap_towards(theta, self._theta)
-        ref = PlanPoint(r[7], r[2], r[3], r[4], r[5], r[6])
+        ref = PlanPoint(r.s, r.theta, r.v, r.omega, r.dv, r.domega)
         obs = Observation(joints[0], joints[1], self._theta, dtheta)
         tau, self.state, info = self.controller.step(self.state, obs, ref, cmd, self._dt(ns))
         self._stepped_ns = ns

@@ -96,9 +96,8 @@ class FuzzyNode(Node):
         ref = self.plan.at(ns)
         if ref is None:
             return
-        x_d, y_d, theta_d, v_d, w_d = ref[:5]
         v_c, w_c, error, dv, dw = self.compensator.compensate(
-            (x, y, theta), (x_d, y_d, theta_d), v_d, w_d
+            (x, y, theta), (ref.x, ref.y, ref.theta), ref.v, ref.omega
         )
         if self._options.config.use_stamped:
             self.pub_cmd.publish(cdr.twist_stamped(ns, v_c, w_c))

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,6 +30,25 @@ MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+class RefPoint(NamedTuple):
+    """The reference at one instant: pose [m, rad], v [m/s], ω [rad/s], v̇, ω̇, arc length s [m]."""
+
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    dv: float
+    domega: float
+    s: float
+
+
+def ref_points(sample: TrajectorySample) -> list[RefPoint]:
+    """One ``RefPoint`` per instant of a vectorized ``sample``, as Python floats."""
+    columns = [getattr(sample, name).tolist() for name in RefPoint._fields]
+    return list(map(RefPoint._make, zip(*columns, strict=True)))
 
 
 @dataclass(frozen=True)
@@ -105,6 +124,10 @@ class Reference:
             domega=d2[:, 2],
             s=np.asarray(self._arc(tc), dtype=np.float64),
         )
+
+    def points(self, t: ArrayLike) -> list[RefPoint]:
+        """The reference at times ``t`` [s], one ``RefPoint`` per time."""
+        return ref_points(self.evaluate(t))
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from wmr_fcmac.controller import Fcmac, Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator
-from wmr_planner.reference import PublishedPlan, published_plan
+from wmr_planner.reference import PublishedPlan, RefPoint, published_plan, ref_points
 from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel
 from wmr_tracking.composition import Scenario
 from wmr_tracking.series import TrackingSeries
@@ -31,7 +31,7 @@ STEP_FIELDS = (
     "e_phi", "de_phi", "e_theta", "de_theta", "fhat1", "fhat2", "E1", "E2", "ur1", "ur2",
     "saturated",
 )  # fmt: skip
-REF_FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
+REF_FIELDS = RefPoint._fields
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
     t_grid = (np.arange(steps + 1, dtype=np.int64) * period_ns) / 1e9
     ref = reference.evaluate(t_grid[:-1])
     ref_cols = {name: getattr(ref, name) for name in REF_FIELDS}
-    rx, ry, rth, rv, rw, rdv, rdw, rs = (ref_cols[n].tolist() for n in REF_FIELDS)
+    refs = ref_points(ref)
 
     sim_cfg = scenario.sim
     offsets = np.broadcast_to(np.asarray(sim_cfg.delta_f), (steps, 2)).copy()
@@ -116,13 +116,14 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
     every = max(1, steps // 100)
     wall0 = time.perf_counter()
     for k in range(steps):
+        r = refs[k]
         v_c, w_c, err, dv, dw = compensate(
-            (plant.x, plant.y, plant.theta), (rx[k], ry[k], rth[k]), rv[k], rw[k]
+            (plant.x, plant.y, plant.theta), (r.x, r.y, r.theta), r.v, r.omega
         )
         tau, cstate, info = control(
             cstate,
             Observation(plant.phi1, plant.dphi1, plant.theta, plant.dtheta),
-            PlanPoint(rs[k], rth[k], rv[k], rw[k], rdv[k], rdw[k]),
+            PlanPoint(r.s, r.theta, r.v, r.omega, r.dv, r.domega),
             (v_c, w_c),
             dt,
         )

@@ -13,13 +13,10 @@ import numpy as np
 from nav_msgs.msg import Path
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
-from wmr_planner.reference import Reference
+from wmr_planner.reference import Reference, RefPoint
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.untimed import is_untimed, time_untimed
 from wmr_tracking.ros import msgs
-
-FIELDS = ("x", "y", "theta", "v", "omega", "dv", "domega", "s")
-RefPoint = tuple[float, float, float, float, float, float, float, float]
 
 
 class PlanHolder:
@@ -80,20 +77,14 @@ class PlanHolder:
             return []
         count = int(reference.t1 * 1e9) // self.period_ns + 2
         grid = (np.arange(count, dtype=np.int64) * self.period_ns) / 1e9
-        sample = reference.evaluate(grid)
-        columns = [getattr(sample, name).tolist() for name in FIELDS]
-        return list(zip(*columns, strict=True))
+        return reference.points(grid)
 
     def at(self, ns: int) -> RefPoint | None:
-        """(x, y, θ, v, ω, v̇, ω̇, s) of the reference at ``ns``, or None without a plan."""
+        """The reference at ``ns``, or None without a plan."""
         if self.reference is None:
             return None
         if self.period_ns and ns % self.period_ns == 0:
             k = ns // self.period_ns
             if 0 <= k < len(self._table):
                 return self._table[k]
-        r = self.reference.evaluate(ns / 1e9)
-        return (
-            float(r.x[0]), float(r.y[0]), float(r.theta[0]), float(r.v[0]),
-            float(r.omega[0]), float(r.dv[0]), float(r.domega[0]), float(r.s[0]),
-        )  # fmt: skip
+        return self.reference.points(ns / 1e9)[0]
