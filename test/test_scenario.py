@@ -58,6 +58,21 @@ def test_case_ii_nominal_law_drifts_without_the_compensator() -> None:
     assert results["position_error_max_m"] > 1.0
 
 
+def test_the_steps_of_a_run_end_on_the_control_grid() -> None:
+    from wmr_planner.reference import published_plan
+
+    scenario = load_scenario("fig9_a")  # 1 kHz, no t_end: to the plan's end
+    plan = published_plan(scenario.planner)
+    duration = float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
+    assert scenario.steps() == scenario.steps(None, plan) == round(duration * 1000) > 100_000
+    assert scenario.steps(2.0) == 2000
+    assert scenario.steps(1.2346) == 1235
+    assert scenario.steps(1e-6) == 1  # at least one step
+    timed = load_scenario({"name": "timed", "t_end": 0.25, "sim": {"control_rate": 100.0}})
+    assert timed.steps() == 25 and timed.steps(0.5) == 50
+    assert run(timed).steps == 25
+
+
 def test_the_run_follows_the_scenario_files_settings() -> None:
     scenario = load_scenario("case_V_sgn")
     assert scenario.sim.delta_f == (20.0, 20.0)

@@ -20,7 +20,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wmr_fcmac.controller import FcmacConfig
 from wmr_fuzzy.compensator import FuzzyConfig
@@ -28,6 +28,9 @@ from wmr_planner.spline import PlannerConfig
 from wmr_sim.dynamics import RobotConfig, SimConfig
 from wmr_tracking import checks
 from wmr_tracking.config import config_dir, load_component, load_yaml
+
+if TYPE_CHECKING:
+    from wmr_planner.reference import PublishedPlan
 
 COMPONENTS: Mapping[str, type] = {
     "robot": RobotConfig,
@@ -53,6 +56,21 @@ class Scenario:
     fuzzy: FuzzyConfig
     fcmac: FcmacConfig
     source: str
+
+    def steps(self, t_end: float | None = None, plan: PublishedPlan | None = None) -> int:
+        """The control steps of a run: to ``t_end`` [s], else the scenario's, else the plan's end.
+
+        The end is rounded to the control grid (at least one step): the run ends at
+        ``steps * sim.period_ns`` [ns]. ``plan`` is the published plan, if already built.
+        """
+        end = t_end if t_end is not None else self.t_end
+        if end is None:
+            if plan is None:
+                from wmr_planner.reference import published_plan
+
+                plan = published_plan(self.planner)
+            end = float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
+        return max(1, round(end * 1e9 / self.sim.period_ns))
 
 
 def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Path:

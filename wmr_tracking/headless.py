@@ -85,10 +85,7 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
     published = published_plan(scenario.planner)
     reference = published.reference()
     period_ns = scenario.sim.period_ns
-    end = t_end if t_end is not None else scenario.t_end
-    if end is None:
-        end = reference.t1
-    steps = max(1, round(end * 1e9 / period_ns))
+    steps = scenario.steps(t_end, published)
     dt = period_ns / 1e9
     t_grid = (np.arange(steps + 1, dtype=np.int64) * period_ns) / 1e9
     ref = reference.evaluate(t_grid[:-1])

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from wmr_tracking import signals
-from wmr_tracking.composition import Scenario, load_scenario, resolve_scenario
+from wmr_tracking.composition import load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
 from wmr_tracking.scenario import check_output, positive_seconds
 
@@ -98,18 +98,6 @@ def child_environment() -> dict[str, str]:
         env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix, *search])
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return env
-
-
-def scenario_end(scenario: Scenario, t_end: float | None) -> float:
-    """The sim time [s] a run lasts: ``--t-end``, else the scenario's, else the plan's."""
-    if t_end is not None:
-        return t_end
-    if scenario.t_end is not None:
-        return scenario.t_end
-    from wmr_planner.reference import published_plan
-
-    plan = published_plan(scenario.planner)
-    return float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
 
 
 def node_parameters(
@@ -312,9 +300,8 @@ def run_graph(
         executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
     scenario_path = str(resolve_scenario(scenario_arg))
     scenario = load_scenario(scenario_path)
-    end = scenario_end(scenario, t_end)
     period_ns = scenario.sim.period_ns
-    end_ns = round(end * 1e9 / period_ns) * period_ns
+    end_ns = scenario.steps(t_end) * period_ns
     end = end_ns / 1e9  # on the control grid, so that the sim makes exactly end_ns/period steps
     recording = record is not None
     if record is not None:

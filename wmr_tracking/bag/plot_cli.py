@@ -80,8 +80,8 @@ def bag_results(run: RecordedRun, scenario: Scenario, series: TrackingSeries) ->
     info = run.info
     period_ns = scenario.sim.period_ns
     if info is not None:  # the steps the run was asked for, as the launcher counts them
-        end_ns = round(info.t_end_s * 1e9 / period_ns) * period_ns
-        steps = end_ns // period_ns
+        steps = scenario.steps(info.t_end_s)
+        end_ns = steps * period_ns
     else:  # the steps the bag holds
         end_ns = max(run.odom)
         steps = int(series.t.size)
