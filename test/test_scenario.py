@@ -95,6 +95,32 @@ def test_cli_writes_the_json_keys(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "position_error_final_m" in printed and "case_III" in printed
 
 
+def test_one_results_builder_for_every_runner() -> None:
+    from wmr_tracking.metrics import run_results, saturated_steps, tracking_metrics
+
+    log = run(load_scenario("fig9_a"), t_end=0.2)
+    series = log.series()
+    tracking = list(tracking_metrics(series))
+    headless = run_metrics(log)
+    assert list(headless) == [
+        "scenario", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps", "wall_s",
+        "steps_per_s", *tracking, "saturated_steps",
+    ]  # fmt: skip
+    assert headless["steps_per_s"] == 200 / log.wall_s and headless["t_end_s"] == 0.2
+    graph = run_results(
+        log.scenario, series, steps=200, end_ns=200_000_000, source={"graph": "g"},
+        wall_s=0.0, steps_missing=3,
+    )  # fmt: skip
+    assert list(graph) == [
+        "scenario", "graph", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps",
+        "wall_s", "steps_per_s", "steps_missing", *tracking, "saturated_steps",
+    ]  # fmt: skip
+    assert graph["steps_per_s"] is None and graph["steps_missing"] == 3
+    # without the runner's own count, the torques at the limit are counted
+    assert graph["saturated_steps"] == saturated_steps(series, log.scenario.fcmac.torque_limit)
+    assert {k: v for k, v in graph.items() if k in tracking} == tracking_metrics(series)
+
+
 def test_cli_no_fuzzy_switch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     logs: list[RunLog] = []
 

@@ -38,7 +38,7 @@ from typing import Any, TextIO
 
 from wmr_tracking import signals
 from wmr_tracking.composition import load_scenario, resolve_scenario
-from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
+from wmr_tracking.metrics import format_table, run_results
 from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
@@ -406,20 +406,11 @@ def run_graph(
         steps = end_ns // period_ns
         # from the state at t_0 that started the stepping to the one at the end: `steps` steps
         wall = observer.last_step_wall - observer.start_wall
-        results: dict[str, Any] = {
-            "scenario": scenario.name,
-            **({"bag": str(record)} if record is not None else {}),
-            "graph": graph,
-            "fuzzy_compensator": scenario.fuzzy.enabled,
-            "control_rate_hz": scenario.sim.control_rate,
-            "t_end_s": end_ns / 1e9,
-            "steps": steps,
-            "wall_s": wall,
-            "steps_per_s": steps / wall if wall > 0 else None,
-            "steps_missing": missing,
-            **tracking_metrics(series),
-            "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
-        }
+        source = {"bag": str(record)} if record is not None else {}
+        results = run_results(
+            scenario, series, steps=steps, end_ns=end_ns, source={**source, "graph": graph},
+            wall_s=wall, steps_missing=missing,
+        )  # fmt: skip
         return results, series
     finally:
         if shown is not None:

@@ -7,12 +7,16 @@ component in the reference's frame, −sin θ_d (x − x_d) + cos θ_d (y − y_
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking.series import TrackingSeries
+
+if TYPE_CHECKING:
+    from wmr_tracking.composition import Scenario
 
 CONVERGED_M = 0.05
 
@@ -65,6 +69,43 @@ def saturated_steps(series: TrackingSeries, torque_limit: float) -> int:
     """Steps whose torque was clipped to ``torque_limit`` [N m], as the headless runner counts."""
     peak = np.maximum(np.abs(series.tau1), np.abs(series.tau2))
     return int(np.count_nonzero(peak >= torque_limit))
+
+
+def run_results(
+    scenario: Scenario,
+    series: TrackingSeries,
+    *,
+    steps: int,
+    end_ns: int,
+    source: Mapping[str, Any] | None = None,
+    wall_s: float | None = None,
+    steps_missing: int | None = None,
+    saturated: int | None = None,
+) -> dict[str, Any]:
+    """The results of one run, as every runner prints and writes them (the README's table).
+
+    The run's identity (the scenario, then ``source``: where the run comes from, e.g.
+    its bag and graph), its extent (``steps`` control steps to ``end_ns`` [ns]), its speed
+    (with ``wall_s`` [s]), the steps it lacks (with ``steps_missing``), then
+    ``tracking_metrics`` and the saturated steps: ``saturated`` if the runner counted
+    them, else ``saturated_steps`` of the series.
+    """
+    results: dict[str, Any] = {"scenario": scenario.name, **(source or {})}
+    results.update(
+        fuzzy_compensator=scenario.fuzzy.enabled,
+        control_rate_hz=scenario.sim.control_rate,
+        t_end_s=end_ns / 1e9,
+        steps=steps,
+    )
+    if wall_s is not None:
+        results.update(wall_s=wall_s, steps_per_s=steps / wall_s if wall_s > 0 else None)
+    if steps_missing is not None:
+        results["steps_missing"] = steps_missing
+    results.update(tracking_metrics(series))
+    if saturated is None:
+        saturated = saturated_steps(series, scenario.fcmac.torque_limit)
+    results["saturated_steps"] = saturated
+    return results
 
 
 def format_table(results: dict[str, Any]) -> str:

@@ -19,7 +19,7 @@ from typing import Any
 
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import RunLog, run
-from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.metrics import format_table, run_results
 
 
 def positive_seconds(text: str) -> float:
@@ -55,17 +55,14 @@ def check_output(path: Path, option: str, directory: bool = False) -> None:
 
 def run_metrics(log: RunLog) -> dict[str, Any]:
     """The README's metrics for a headless run, with the run's identity first."""
-    return {
-        "scenario": log.scenario.name,
-        "fuzzy_compensator": log.scenario.fuzzy.enabled,
-        "control_rate_hz": log.scenario.sim.control_rate,
-        "t_end_s": log.steps * log.period_ns / 1e9,
-        "steps": log.steps,
-        "wall_s": log.wall_s,
-        "steps_per_s": log.steps / log.wall_s if log.wall_s > 0 else None,
-        **tracking_metrics(log.series()),
-        "saturated_steps": int(log.step["saturated"].sum()),
-    }
+    return run_results(
+        log.scenario,
+        log.series(),
+        steps=log.steps,
+        end_ns=log.steps * log.period_ns,
+        wall_s=log.wall_s,
+        saturated=int(log.step["saturated"].sum()),  # the controller's own count
+    )
 
 
 class _ProgressBar:

@@ -38,7 +38,7 @@ from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_r
 from wmr_tracking.bag.storage import BagError
 from wmr_tracking.composition import Scenario, load_scenario
 from wmr_tracking.config import parse_yaml
-from wmr_tracking.metrics import format_table, saturated_steps, tracking_metrics
+from wmr_tracking.metrics import format_table, run_results
 from wmr_tracking.series import TrackingSeries
 
 PROG = "plot"
@@ -85,18 +85,12 @@ def bag_results(run: RecordedRun, scenario: Scenario, series: TrackingSeries) ->
     else:  # the steps the bag holds
         end_ns = max(run.odom)
         steps = int(series.t.size)
-    return {
-        "scenario": scenario.name,
-        "bag": str(run.path),
-        "graph": info.graph if info is not None else None,
-        "fuzzy_compensator": scenario.fuzzy.enabled,
-        "control_rate_hz": scenario.sim.control_rate,
-        "t_end_s": end_ns / 1e9,
-        "steps": steps,
-        "steps_missing": run.missing_steps(period_ns, end_ns),
-        **tracking_metrics(series),
-        "saturated_steps": saturated_steps(series, scenario.fcmac.torque_limit),
-    }
+    graph = info.graph if info is not None else None
+    return run_results(
+        scenario, series, steps=steps, end_ns=end_ns,
+        source={"bag": str(run.path), "graph": graph},
+        steps_missing=run.missing_steps(period_ns, end_ns),
+    )  # fmt: skip
 
 
 def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
