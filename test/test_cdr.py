@@ -14,6 +14,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.series import RunTables
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, allow_infinity=False, width=64)
@@ -54,6 +55,39 @@ def test_twist_stamped_both_ways(ns: int, v: float, w: float, frame: str) -> Non
     expected = msgs.twist_stamped(ns, v, w, frame)
     assert deserialize_message(cdr.twist_stamped(ns, v, w, frame), TwistStamped) == expected
     assert cdr.twist_stamped_values(serialize_message(expected)) == (ns, v, w)
+
+
+@settings(max_examples=100, deadline=None)
+@given(STAMPS, st.tuples(FLOATS, FLOATS, FLOATS), NAMES)
+def test_vector3_stamped_is_read(ns: int, xyz: tuple[float, float, float], frame: str) -> None:
+    data = serialize_message(msgs.vector3(ns, *xyz, frame_id=frame))
+    assert cdr.vector3_stamped_values(data) == (ns, *xyz)
+
+
+def test_the_run_tables_decode_as_the_readers_read() -> None:
+    names = ("left_wheel_joint", "right_wheel_joint")
+    tables = RunTables()
+    odom = cdr.odometry(5, "odom", "base_link", (1.0, 2.0, 0.5), (0.25, -0.125))
+    assert tables.add("odom", odom)
+    _, x, y, theta, _, dtheta = cdr.odometry_state(odom)
+    assert tables.odom == {5: (x, y, theta, dtheta)}
+    assert tables.add("joints", cdr.joint_state(5, names, (1.0, 2.0), (3.0, 4.0), (5.0, 6.0)))
+    assert tables.joints == {5: (1.0, 3.0, 5.0, 6.0)}
+    assert tables.add("cmd", cdr.twist_stamped(5, 0.5, -0.5))
+    assert tables.cmd == {5: (0.5, -0.5)}
+    assert tables.add("fhat", serialize_message(msgs.vector3(5, 7.0, 8.0, 9.0)))
+    assert tables.add("E", serialize_message(msgs.vector3(6, -1.0, -2.0)))
+    assert tables.fhat == {5: (7.0, 8.0)} and tables.E == {6: (-1.0, -2.0)}
+    # well-formed but unusable: left out, and said so
+    nan_odom = cdr.odometry(9, "odom", "base_link", (math.nan, 0.0, 0.0), (0.0, 0.0))
+    assert not tables.add("odom", nan_odom)
+    assert not tables.add("cmd", cdr.twist_stamped(9, math.inf, 0.0))
+    assert not tables.add("joints", cdr.stamped_torques(9, names, 1.0, 2.0))  # no positions
+    assert 9 not in tables.odom and 9 not in tables.cmd and 9 not in tables.joints
+    # not such a message at all: ValueError
+    for table in ("odom", "joints", "cmd", "fhat"):
+        with pytest.raises(ValueError, match="ends early"):
+            tables.add(table, odom[:11])
 
 
 def test_stamped_torques_and_joint_lookups_match_the_message_parsers() -> None:
@@ -108,6 +142,8 @@ def test_bad_messages_raise_what_the_message_parsers_raise() -> None:
     assert "wheel_torques_stamped has a non-finite" in message
     cmd = cdr.twist_stamped(1, 0.0, -math.inf)
     assert "cmd_vel has a non-finite" in _errors(cdr.twist_stamped_values, cmd)
+    with pytest.raises(cdr.NonFiniteError):  # a ValueError of its own kind
+        cdr.twist_stamped_values(cmd)
 
 
 @pytest.mark.parametrize("cut", [0, 3, 11, 20, 100, 420])  # the twist ends at 432

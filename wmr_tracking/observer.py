@@ -3,8 +3,8 @@
 It subscribes ``odom``, ``joint_states``, ``cmd_vel``, ``plan`` and the FCMAC's
 ``fcmac/fhat`` and ``fcmac/E_hat``, keyed by the messages' stamps (sim time). The
 torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1}.
-The per-step topics are taken raw and deserialized at the end, so that observing
-costs the loop as little as possible.
+The per-step topics are taken raw and decoded at the end (``RunTables.add``, as the bag
+reader decodes them), so that observing costs the loop as little as possible.
 
 Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
 so an observer that falls behind (the launcher's Python executor, on a busy machine)
@@ -15,6 +15,7 @@ messages are kept until the end anyway, so a deep queue costs no more memory.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
@@ -25,7 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
-from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros import cdr
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
 from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.series import RunTables, TrackingSeries
@@ -54,7 +55,10 @@ class Observer(Node):
         super().__init__(name, context=context)
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         self.plan = PlanHolder(self.get_logger())
-        self._raw: dict[str, list[bytes]] = {"odom": [], "joints": [], "cmd": []}
+        # RunTables' table name -> the raw messages not decoded yet
+        self._raw: dict[str, list[bytes]] = {
+            name: [] for name in ("odom", "joints", "cmd", "fhat", "E")
+        }
         self.tables = RunTables()
         self.last_ns = -1
         # wall time of the last receipt of the first state (the sim re-publishes it until
@@ -68,8 +72,12 @@ class Observer(Node):
             JointState, "joint_states", self._raw["joints"].append, qos, raw=True
         )
         self.create_subscription(TwistStamped, "cmd_vel", self._raw["cmd"].append, qos, raw=True)
-        self.create_subscription(Vector3Stamped, "fcmac/fhat", self._on_fhat, qos)
-        self.create_subscription(Vector3Stamped, "fcmac/E_hat", self._on_E, qos)
+        self.create_subscription(
+            Vector3Stamped, "fcmac/fhat", self._raw["fhat"].append, qos, raw=True
+        )
+        self.create_subscription(
+            Vector3Stamped, "fcmac/E_hat", self._raw["E"].append, qos, raw=True
+        )
 
     def _on_odom_raw(self, data: bytes) -> None:
         self._raw["odom"].append(data)
@@ -85,43 +93,11 @@ class Observer(Node):
 
     def decode(self) -> None:
         """Parse the raw messages taken so far into the stamp-keyed tables."""
-        for data in self._raw["odom"]:
-            self._on_odom(data)
-        for data in self._raw["joints"]:
-            self._on_joints(data)
-        for data in self._raw["cmd"]:
-            self._on_cmd(data)
-        for raw in self._raw.values():
+        for table, raw in self._raw.items():
+            for data in raw:
+                with contextlib.suppress(ValueError):  # a garbled message: left out
+                    self.tables.add(table, data)
             raw.clear()
-
-    def _on_odom(self, data: bytes) -> None:
-        try:
-            ns, x, y, theta, _, dtheta = cdr.odometry_state(data)
-        except ValueError:
-            return
-        self.tables.odom[ns] = (x, y, theta, dtheta)
-
-    def _on_joints(self, data: bytes) -> None:
-        try:
-            ns, _, position, velocity, effort = cdr.joint_state_fields(data)
-        except ValueError:
-            return
-        if len(position) < 1 or len(velocity) < 1 or len(effort) < 2:
-            return
-        self.tables.joints[ns] = (position[0], velocity[0], effort[0], effort[1])
-
-    def _on_cmd(self, data: bytes) -> None:
-        try:
-            ns, v, w = cdr.twist_stamped_values(data)
-        except ValueError:
-            return
-        self.tables.cmd[ns] = (v, w)
-
-    def _on_fhat(self, msg: Vector3Stamped) -> None:
-        self.tables.fhat[msgs.time_to_ns(msg.header.stamp)] = (msg.vector.x, msg.vector.y)
-
-    def _on_E(self, msg: Vector3Stamped) -> None:
-        self.tables.E[msgs.time_to_ns(msg.header.stamp)] = (msg.vector.x, msg.vector.y)
 
     def missing_steps(self, period_ns: int, end_ns: int) -> int:
         """How many control steps in [0, end) lack odometry, joints or a command."""

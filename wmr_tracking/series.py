@@ -7,7 +7,7 @@ judged by the same code.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from itertools import pairwise
 
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_planner.reference import Reference
+from wmr_tracking.ros import cdr
 
 Array = NDArray[np.float64]
 Pair = tuple[float, float]
@@ -91,6 +92,21 @@ class RunTables:
     E: dict[int, Pair] = field(default_factory=dict)
     reference: Reference | None = None
 
+    def add(self, table: str, data: bytes) -> bool:
+        """Add a serialized message to ``table`` ("odom", "joints", "cmd", "fhat" or "E").
+
+        Its row is keyed by its header stamp (a later message of the same stamp replaces
+        it). False, adding nothing, for a message the series cannot use (a non-finite
+        pose or command, fewer than one joint or two efforts); ``ValueError`` for bytes
+        that are no such message. The observer and the bag reader both decode this way.
+        """
+        row = _ROWS[table](data)
+        if row is None:
+            return False
+        rows: dict[int, tuple[float, ...]] = getattr(self, table)
+        rows[row[0]] = row[1]
+        return True
+
     def steps(self) -> tuple[list[int], dict[int, int]]:
         """The stamps of the complete control steps, in order, and each one's next joint stamp."""
         following = dict(pairwise(sorted(self.joints)))
@@ -151,6 +167,43 @@ class RunTables:
             E1=E[:, 0],
             E2=E[:, 1],
         )
+
+
+def _odom_row(data: bytes) -> tuple[int, Quad] | None:
+    try:
+        ns, x, y, theta, _, dtheta = cdr.odometry_state(data)
+    except cdr.NonFiniteError:
+        return None
+    return ns, (x, y, theta, dtheta)
+
+
+def _joints_row(data: bytes) -> tuple[int, Quad] | None:
+    ns, _, position, velocity, effort = cdr.joint_state_fields(data)
+    if len(position) < 1 or len(velocity) < 1 or len(effort) < 2:
+        return None
+    return ns, (position[0], velocity[0], effort[0], effort[1])
+
+
+def _cmd_row(data: bytes) -> tuple[int, Pair] | None:
+    try:
+        ns, v, w = cdr.twist_stamped_values(data)
+    except cdr.NonFiniteError:
+        return None
+    return ns, (v, w)
+
+
+def _vector_row(data: bytes) -> tuple[int, Pair]:
+    ns, x, y, _ = cdr.vector3_stamped_values(data)
+    return ns, (x, y)
+
+
+_ROWS: dict[str, Callable[[bytes], tuple[int, tuple[float, ...]] | None]] = {
+    "odom": _odom_row,  # nav_msgs/Odometry
+    "joints": _joints_row,  # sensor_msgs/JointState
+    "cmd": _cmd_row,  # geometry_msgs/TwistStamped
+    "fhat": _vector_row,  # geometry_msgs/Vector3Stamped
+    "E": _vector_row,
+}
 
 
 def _held(table: Mapping[int, Pair], stamps: list[int]) -> Array:

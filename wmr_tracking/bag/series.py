@@ -1,9 +1,10 @@
 """A recorded run read back from its bag: the TrackingSeries, the plan and the run's identity.
 
-No rclpy here: :class:`~wmr_tracking.bag.storage.BagReader` reads the bag and rosbags'
-Jazzy type store deserializes the CDR messages. The series is assembled as the
-launcher's observer assembles it from the live topics, so a bag and the run it
-recorded give the same numbers:
+No rclpy here: :class:`~wmr_tracking.bag.storage.BagReader` reads the bag; the per-step
+messages are decoded by ``RunTables.add`` (``wmr_tracking.ros.cdr``'s readers), exactly
+as the launcher's observer decodes them from the live topics, so a bag and the run it
+recorded give the same numbers; rosbags' Jazzy type store deserializes the plan and the
+run info:
 
 - ``/odom`` (nav_msgs/Odometry) gives the pose (x, y, θ) and θ̇ at each stamp t_k;
 - ``/joint_states`` (sensor_msgs/JointState) gives φ1 and φ̇1 (the first joint) at t_k,
@@ -25,7 +26,6 @@ draw it; :func:`run_info_json` writes that document and :class:`RunInfo` reads i
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +35,6 @@ from rosbags.typesys import Stores, get_typestore
 
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_tracking.bag.storage import BagReader, BagReadError
-from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw
 from wmr_tracking.series import RunTables, TrackingSeries
 
 RUN_INFO_TOPIC = "/wmr/run_info"
@@ -66,6 +65,9 @@ _TYPES = {
     E_HAT: "geometry_msgs/msg/Vector3Stamped",
     RUN_INFO_TOPIC: "std_msgs/msg/String",
 }
+
+_TABLES = {ODOM: "odom", JOINTS: "joints", CMD: "cmd", FHAT: "fhat", E_HAT: "E"}
+"""The per-step topics and their ``RunTables`` tables."""
 
 
 class RunBagError(BagReadError):
@@ -168,14 +170,6 @@ class RunInfo:
 # --- decoding ------------------------------------------------------------------------
 
 
-def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
-
-
-def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
-
-
 def plan_from_path(msg: Any) -> PublishedPlan:
     """The timed samples of a deserialized nav_msgs/Path, with the nodes' own checks."""
     return plan_from_poses(msg.poses)
@@ -216,33 +210,13 @@ class _Decoder:
 
     def add(self, topic: str, data: bytes) -> None:
         run = self.run
+        table = _TABLES.get(topic)
+        if table is not None:
+            if not run.add(table, data):
+                self.skip(topic)
+            return
         msg: Any = self.store.deserialize_cdr(data, _TYPES[topic])
-        if topic == ODOM:
-            p = msg.pose.pose.position
-            q = msg.pose.pose.orientation
-            lin = msg.twist.twist.linear
-            ang = msg.twist.twist.angular
-            if not _finite(p.x, p.y, q.x, q.y, q.z, q.w, lin.x, ang.z):
-                self.skip(topic)
-                return
-            theta = quaternion_to_yaw(q.x, q.y, q.z, q.w)
-            run.odom[_stamp_ns(msg.header)] = (p.x, p.y, theta, ang.z)
-        elif topic == JOINTS:
-            if len(msg.position) < 1 or len(msg.velocity) < 1 or len(msg.effort) < 2:
-                self.skip(topic)
-                return
-            run.joints[_stamp_ns(msg.header)] = (
-                float(msg.position[0]),
-                float(msg.velocity[0]),
-                float(msg.effort[0]),
-                float(msg.effort[1]),
-            )
-        elif topic == CMD:
-            run.cmd[_stamp_ns(msg.header)] = (msg.twist.linear.x, msg.twist.angular.z)
-        elif topic in (FHAT, E_HAT):
-            table = run.fhat if topic == FHAT else run.E
-            table[_stamp_ns(msg.header)] = (msg.vector.x, msg.vector.y)
-        elif topic == PLAN:
+        if topic == PLAN:
             try:
                 plan = plan_from_path(msg)
                 run.reference = plan.reference()

@@ -126,8 +126,9 @@ def twist_stamped(ns: int, v: float, w: float, frame_id: str = "base_link") -> b
     return bytes(out)
 
 
-_LE_STRUCTS = {fmt: struct.Struct("<" + fmt) for fmt in ("iI", "I", "7d", "6d", "d")}
-_BE_STRUCTS = {fmt: struct.Struct(">" + fmt) for fmt in ("iI", "I", "7d", "6d", "d")}
+_FORMATS = ("iI", "I", "7d", "6d", "3d", "d")
+_LE_STRUCTS = {fmt: struct.Struct("<" + fmt) for fmt in _FORMATS}
+_BE_STRUCTS = {fmt: struct.Struct(">" + fmt) for fmt in _FORMATS}
 
 
 class _Reader:
@@ -199,9 +200,13 @@ def stamp_ns(data: bytes) -> int:
     return _Reader(data, "message").stamp_ns()
 
 
+class NonFiniteError(ValueError):
+    """A well-formed message that carries a non-finite value."""
+
+
 def _finite(what: str, *values: float) -> None:
     if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{what} has a non-finite value: {values}")
+        raise NonFiniteError(f"{what} has a non-finite value: {values}")
 
 
 def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float]:
@@ -254,6 +259,15 @@ def stamped_torque_values(data: bytes, names: Sequence[str]) -> tuple[int, float
     tau1, tau2 = effort[i], effort[j]
     _finite("wheel_torques_stamped", tau1, tau2)
     return ns, tau1, tau2
+
+
+def vector3_stamped_values(data: bytes) -> tuple[int, float, float, float]:
+    """(t [ns], x, y, z) of a serialized Vector3Stamped (``msgs.vector3``), unchecked."""
+    r = _Reader(data, "vector3_stamped")
+    ns = r.stamp_ns()
+    r.skip_string()  # frame_id
+    x, y, z = r.unpack("3d", 8)
+    return ns, x, y, z
 
 
 def twist_stamped_values(data: bytes) -> tuple[int, float, float]:
