@@ -283,146 +283,218 @@ def run_graph(
     ``stop()`` is polled every 50 ms: once true, every child is stopped and ``StopRequestedError``
     raised. With ``progress`` (a terminal), a progress line is kept there.
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import try_shutdown
-    from std_msgs.msg import String
-
-    from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
-    from wmr_tracking.bag.storage import BagError, check_output_path
-    from wmr_tracking.observer import Observer, run_depth
-    from wmr_tracking.ros.node_main import localhost_default, make_executor
-    from wmr_tracking.ros.qos import PLAN_QOS
-
-    localhost_default()
-    if executor_kind is None:
-        executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
-    scenario_path = str(resolve_scenario(scenario_arg))
-    scenario = load_scenario(scenario_path)
-    period_ns = scenario.sim.period_ns
-    end_ns = scenario.steps(t_end) * period_ns
-    end = end_ns / 1e9  # on the control grid, so that the sim makes exactly end_ns/period steps
-    recording = record is not None
-    if record is not None:
-        try:
-            check_output_path(record)
-        except BagError as err:
-            raise ValueError(f"--record: {err}") from None
-    context = Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
-    composed: list[Any] = []
-    # With four processes the launcher only observes; its own EventsExecutor was seen to
-    # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe
-    # (with events, the observer moves to an EventsExecutor once the run steps: see below).
-    executor = make_executor(executor_kind if single_process else "single", context)
-    shown = Progress(progress, end, period_ns) if progress is not None else None
+    run = GraphRun(
+        scenario_arg, single_process=single_process, t_end=t_end, mode=mode, log_dir=log_dir,
+        executor_kind=executor_kind, record=record, stop=stop, progress=progress,
+    )  # fmt: skip
     try:
-        _check(children, stop)
-        observer = Observer(context, depth=run_depth(end_ns // period_ns))
-        graph = "single process" if single_process else "four processes"
-        info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
-        info.publish(
+        run.start()
+        run.wait(timeout)
+        return run.collect()
+    finally:
+        run.close()
+
+
+class GraphRun:
+    """One run on the graph, in phases: set up (here), ``start``, ``wait``, ``collect``.
+
+    ``close`` stops every child and shuts ROS down, whatever happened; ``run_graph`` runs
+    the phases in order.
+    """
+
+    def __init__(
+        self,
+        scenario_arg: str,
+        *,
+        single_process: bool,
+        t_end: float | None,
+        mode: str,
+        log_dir: Path | None,
+        executor_kind: str | None,
+        record: Path | None,
+        stop: Callable[[], bool],
+        progress: TextIO | None,
+    ) -> None:
+        """Load the scenario, check ``record``, initialize ROS: nothing is started yet."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+
+        from wmr_tracking.bag.storage import BagError, check_output_path
+        from wmr_tracking.ros.node_main import localhost_default, make_executor
+
+        localhost_default()
+        if executor_kind is None:
+            executor_kind = REALTIME_EXECUTOR if mode == "realtime" else "events"
+        self.executor_kind = executor_kind
+        self.single_process = single_process
+        self.mode = mode
+        self.record = record
+        self.stop = stop
+        self.scenario_path = str(resolve_scenario(scenario_arg))
+        self.scenario = load_scenario(self.scenario_path)
+        self.period_ns = self.scenario.sim.period_ns
+        self.end_ns = self.scenario.steps(t_end) * self.period_ns
+        # on the control grid, so that the sim makes exactly end_ns/period steps
+        self.end = self.end_ns / 1e9
+        self.graph = "single process" if single_process else "four processes"
+        if record is not None:
+            try:
+                check_output_path(record)
+            except BagError as err:
+                raise ValueError(f"--record: {err}") from None
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.children = Children(log_dir or Path(os.environ.get("TMPDIR", "/tmp")))
+        self.composed: list[Any] = []
+        # With four processes the launcher only observes; its own EventsExecutor was seen to
+        # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe
+        # (with events, the observer moves to an EventsExecutor once the run steps: see wait).
+        self.executor = make_executor(executor_kind if single_process else "single", self.context)
+        self.shown = Progress(progress, self.end, self.period_ns) if progress is not None else None
+        self.observer: Any = None
+        self.run_info: Any = None
+
+    def start(self) -> None:
+        """Start the observer, publish the run info, start the recorder, then the nodes.
+
+        The sim starts last, once the observer (and the recorder) match the others' topics.
+        """
+        from std_msgs.msg import String
+
+        from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
+        from wmr_tracking.observer import Observer, run_depth
+        from wmr_tracking.ros.qos import PLAN_QOS
+
+        _check(self.children, self.stop)
+        scenario, executor = self.scenario, self.executor
+        observer = self.observer = Observer(
+            self.context, depth=run_depth(self.end_ns // self.period_ns)
+        )
+        self.run_info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
+        self.run_info.publish(
             String(
                 data=run_info_json(
-                    scenario=scenario.name, scenario_source=scenario_path,
-                    scenario_yaml=Path(scenario_path).read_text(encoding="utf-8"),
+                    scenario=scenario.name, scenario_source=self.scenario_path,
+                    scenario_yaml=Path(self.scenario_path).read_text(encoding="utf-8"),
                     a=scenario.robot.a, b=scenario.robot.b,
-                    control_rate_hz=scenario.sim.control_rate, period_ns=period_ns,
-                    t_end_s=end_ns / 1e9, fuzzy_compensator=scenario.fuzzy.enabled,
-                    graph=graph, mode=mode, executor=executor_kind,
+                    control_rate_hz=scenario.sim.control_rate, period_ns=self.period_ns,
+                    t_end_s=self.end_ns / 1e9, fuzzy_compensator=scenario.fuzzy.enabled,
+                    graph=self.graph, mode=self.mode, executor=self.executor_kind,
                 )
             )
         )  # fmt: skip
-        if record is not None:
+        recording = self.record is not None
+        if self.record is not None:
             recorder = [sys.executable, str(resolve_executable(RECORDER))]
-            children.start(
-                RECORDER, [*recorder, "-a", "-o", str(record), "--discovery-period", "0.1"]
+            self.children.start(
+                RECORDER, [*recorder, "-a", "-o", str(self.record), "--discovery-period", "0.1"]
             )
-        if single_process:
-            composed = compose(context, scenario_path, end, mode, recording)
-            for node in composed:
+        if self.single_process:
+            self.composed = compose(
+                self.context, self.scenario_path, self.end, self.mode, recording
+            )
+            for node in self.composed:
                 executor.add_node(node)
         executor.add_node(observer)
-        if not single_process:
-            os.environ["WMR_EXECUTOR"] = executor_kind
-            for name in NODES:
-                if name == "sim_node":
-                    # the sim starts the clock: first let the observer match cmd_vel
+        if self.single_process:
+            return
+        os.environ["WMR_EXECUTOR"] = self.executor_kind
+        for name in NODES:
+            if name == "sim_node":
+                # the sim starts the clock: first let the observer match cmd_vel
+                _spin_until(
+                    executor,
+                    lambda: observer.count_publishers("cmd_vel") > 0,
+                    self.children,
+                    60.0,
+                    self.stop,
+                )
+                if recording:
                     _spin_until(
-                        executor,
-                        lambda: observer.count_publishers("cmd_vel") > 0,
-                        children,
-                        60.0,
-                        stop,
+                        executor, lambda: _recording(observer), self.children, 60.0, self.stop
                     )
-                    if recording:
-                        _spin_until(executor, lambda: _recording(observer), children, 60.0, stop)
-                args = [sys.executable, str(resolve_executable(name))]
-                params = node_parameters(name, scenario_path, end, mode, recording)
-                children.start(name, args + ros_args(params))
+            args = [sys.executable, str(resolve_executable(name))]
+            params = node_parameters(name, self.scenario_path, self.end, self.mode, recording)
+            self.children.start(name, args + ros_args(params))
+
+    def wait(self, timeout: float) -> None:
+        """Spin until the observer has the state at the end, then a little longer.
+
+        RuntimeError if a child fails or ``timeout`` [s] passes; StopRequestedError on a stop.
+        """
+        from wmr_tracking.ros.node_main import make_executor
+
+        observer, children, shown = self.observer, self.children, self.shown
         wall0 = time.monotonic()
         # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
         next_check = 0.0
-        switch_to_events = not single_process and executor_kind == "events"
-        while observer.last_ns < end_ns:
-            executor.spin_once(timeout_sec=0.05)
+        switch_to_events = not self.single_process and self.executor_kind == "events"
+        while observer.last_ns < self.end_ns:
+            self.executor.spin_once(timeout_sec=0.05)
             if switch_to_events and observer.last_ns >= 0:
                 # stepping, so discovery is over: observe on the EventsExecutor, which takes
                 # the three messages of a step for a third of the CPU
                 switch_to_events = False
-                executor.remove_node(observer)
-                executor.shutdown(timeout_sec=1.0)
-                executor = make_executor("events", context)
-                executor.add_node(observer)
+                self.executor.remove_node(observer)
+                self.executor.shutdown(timeout_sec=1.0)
+                self.executor = make_executor("events", self.context)
+                self.executor.add_node(observer)
             now = time.monotonic()
             if now < next_check:
                 continue
             next_check = now + 0.05
-            _check(children, stop)
+            _check(children, self.stop)
             if shown is not None:
                 shown.update(now, observer.last_ns)
             if time.monotonic() - wall0 > timeout:
                 raise RuntimeError(
                     f"timed out after {timeout:g} s at sim time "
-                    f"{max(observer.last_ns, 0) / 1e9:.3f} s of {end:g} s"
+                    f"{max(observer.last_ns, 0) / 1e9:.3f} s of {self.end:g} s"
                 )
         if shown is not None:
             shown.close()
         settle = time.monotonic() + 0.3  # let the last messages in flight arrive
         while time.monotonic() < settle:
-            executor.spin_once(timeout_sec=0.05)
-        if record is not None:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def collect(self) -> tuple[dict[str, Any], Any]:
+        """Stop the recorder (it finalizes the bag), then the run's results and series."""
+        if self.record is not None:
             # before the nodes, so that it can still take what is in flight
-            code = children.stop_all(grace=30.0, only=[RECORDER])[RECORDER]
+            code = self.children.stop_all(grace=30.0, only=[RECORDER])[RECORDER]
             if code != 0:
-                child = next(c for c in children.children if c.name == RECORDER)
+                child = next(c for c in self.children.children if c.name == RECORDER)
                 raise RuntimeError(
                     f"{RECORDER} exited with code {code}; its last output:\n{child.tail()}"
                 )
-        series = observer.series(scenario)
+        observer, period_ns, end_ns = self.observer, self.period_ns, self.end_ns
+        series = observer.series(self.scenario)
         missing = observer.missing_steps(period_ns, end_ns)
         steps = end_ns // period_ns
         # from the state at t_0 that started the stepping to the one at the end: `steps` steps
         wall = observer.last_step_wall - observer.start_wall
-        source = {"bag": str(record)} if record is not None else {}
+        bag = {"bag": str(self.record)} if self.record is not None else {}
         results = run_results(
-            scenario, series, steps=steps, end_ns=end_ns, source={**source, "graph": graph},
-            wall_s=wall, steps_missing=missing,
+            self.scenario, series, steps=steps, end_ns=end_ns,
+            source={**bag, "graph": self.graph}, wall_s=wall, steps_missing=missing,
         )  # fmt: skip
         return results, series
-    finally:
-        if shown is not None:
-            shown.close()
-        codes = children.stop_all()
+
+    def close(self) -> None:
+        """Stop every child (SIGINT, then harder), destroy the nodes, shut ROS down."""
+        from rclpy.utilities import try_shutdown
+
+        if self.shown is not None:
+            self.shown.close()
+        codes = self.children.stop_all()
         bad = {n: c for n, c in codes.items() if c != 0}
         if bad:
             print(f"launcher: children exited with {bad}", file=sys.stderr)
-        for node in composed:
+        for node in self.composed:
             node.destroy_node()
-        executor.shutdown(timeout_sec=1.0)
-        try_shutdown(context=context)
+        self.executor.shutdown(timeout_sec=1.0)
+        try_shutdown(context=self.context)
 
 
 def _recording(node: Any) -> bool:
