@@ -23,7 +23,6 @@ import rclpy
 from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from test import recorded as rec
 from test.rosgraph import fresh_domain, ros_process
@@ -36,8 +35,10 @@ from wmr_tracking.bag.series import (
 )
 from wmr_tracking.bag.storage import BagReadError, BagWriter
 from wmr_tracking.composition import load_scenario, resolve_scenario
+from wmr_tracking.convert import time_to_ns
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.launcher import node_parameters, resolve_executable, ros_args
+from wmr_tracking.ros.qos import STATE_QOS
 
 T_END = 1.0
 E_EVERY = 10  # the FCMAC node publishes its diagnostics every 10 steps (config/nodes.yaml)
@@ -236,11 +237,10 @@ class Collector:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.cmd: dict[int, list[tuple[float, float]]] = {}
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(TwistStamped, "/cmd_vel", self._on_cmd, qos)
+        self.node.create_subscription(TwistStamped, "/cmd_vel", self._on_cmd, STATE_QOS)
 
     def _on_cmd(self, msg: TwistStamped) -> None:
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ns = time_to_ns(msg.header.stamp)
         self.cmd.setdefault(ns, []).append((msg.twist.linear.x, msg.twist.angular.z))
 
     def spin_until(self, ready: Callable[[], bool], timeout: float, what: str) -> None:
