@@ -58,6 +58,21 @@ def test_case_ii_nominal_law_drifts_without_the_compensator() -> None:
     assert results["position_error_max_m"] > 1.0
 
 
+def test_the_steps_of_a_run_end_on_the_control_grid() -> None:
+    from wmr_planner.reference import published_plan
+
+    scenario = load_scenario("fig9_a")  # 1 kHz, no t_end: to the plan's end
+    plan = published_plan(scenario.planner)
+    duration = float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
+    assert scenario.steps() == scenario.steps(None, plan) == round(duration * 1000) > 100_000
+    assert scenario.steps(2.0) == 2000
+    assert scenario.steps(1.2346) == 1235
+    assert scenario.steps(1e-6) == 1  # at least one step
+    timed = load_scenario({"name": "timed", "t_end": 0.25, "sim": {"control_rate": 100.0}})
+    assert timed.steps() == 25 and timed.steps(0.5) == 50
+    assert run(timed).steps == 25
+
+
 def test_the_run_follows_the_scenario_files_settings() -> None:
     scenario = load_scenario("case_V_sgn")
     assert scenario.sim.delta_f == (20.0, 20.0)
@@ -78,6 +93,32 @@ def test_cli_writes_the_json_keys(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert data["scenario"] == "case_III"
     printed = capsys.readouterr().out
     assert "position_error_final_m" in printed and "case_III" in printed
+
+
+def test_one_results_builder_for_every_runner() -> None:
+    from wmr_tracking.metrics import run_results, saturated_steps, tracking_metrics
+
+    log = run(load_scenario("fig9_a"), t_end=0.2)
+    series = log.series()
+    tracking = list(tracking_metrics(series))
+    headless = run_metrics(log)
+    assert list(headless) == [
+        "scenario", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps", "wall_s",
+        "steps_per_s", *tracking, "saturated_steps",
+    ]  # fmt: skip
+    assert headless["steps_per_s"] == 200 / log.wall_s and headless["t_end_s"] == 0.2
+    graph = run_results(
+        log.scenario, series, steps=200, end_ns=200_000_000, source={"graph": "g"},
+        wall_s=0.0, steps_missing=3,
+    )  # fmt: skip
+    assert list(graph) == [
+        "scenario", "graph", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps",
+        "wall_s", "steps_per_s", "steps_missing", *tracking, "saturated_steps",
+    ]  # fmt: skip
+    assert graph["steps_per_s"] is None and graph["steps_missing"] == 3
+    # without the runner's own count, the torques at the limit are counted
+    assert graph["saturated_steps"] == saturated_steps(series, log.scenario.fcmac.torque_limit)
+    assert {k: v for k, v in graph.items() if k in tracking} == tracking_metrics(series)
 
 
 def test_cli_no_fuzzy_switch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -224,6 +265,14 @@ def test_vectorized_and_scalar_reference_agree_bitwise() -> None:
         one = reference.evaluate(float(t))
         for name in ("x", "y", "theta", "v", "omega", "dv", "domega", "s"):
             assert getattr(one, name)[0] == getattr(whole, name)[i], (name, t)
+    # the nodes' RefPoint table holds the same numbers, by name
+    points = reference.points(grid)
+    assert len(points) == grid.size
+    for i, point in enumerate(points):
+        assert point == reference.points(float(grid[i]))[0]
+        for name in ("x", "y", "theta", "v", "omega", "dv", "domega", "s"):
+            value = getattr(point, name)
+            assert type(value) is float and value == getattr(whole, name)[i], (name, i)
 
 
 def test_reference_matches_the_planner_it_was_sampled_from() -> None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,12 +24,31 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.timing import TrajectorySample, plan, sample
-from wmr_tracking.convert import NS_PER_S, quaternion_to_yaw, s_to_ns, yaw_roundtrip
+from wmr_tracking.convert import quaternion_to_yaw, s_to_ns, time_to_ns, yaw_roundtrip
 
 MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+class RefPoint(NamedTuple):
+    """The reference at one instant: pose [m, rad], v [m/s], ω [rad/s], v̇, ω̇, arc length s [m]."""
+
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    dv: float
+    domega: float
+    s: float
+
+
+def ref_points(sample: TrajectorySample) -> list[RefPoint]:
+    """One ``RefPoint`` per instant of a vectorized ``sample``, as Python floats."""
+    columns = [getattr(sample, name).tolist() for name in RefPoint._fields]
+    return list(map(RefPoint._make, zip(*columns, strict=True)))
 
 
 @dataclass(frozen=True)
@@ -106,6 +125,10 @@ class Reference:
             s=np.asarray(self._arc(tc), dtype=np.float64),
         )
 
+    def points(self, t: ArrayLike) -> list[RefPoint]:
+        """The reference at times ``t`` [s], one ``RefPoint`` per time."""
+        return ref_points(self.evaluate(t))
+
 
 @dataclass(frozen=True)
 class PublishedPlan:
@@ -155,7 +178,7 @@ def plan_from_poses(poses: Sequence[Any], untimed: bool = False) -> PublishedPla
         if q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
             raise ValueError(f"pose {i} has a zero quaternion")
         stamp = pose.header.stamp
-        t_ns[i] = int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+        t_ns[i] = time_to_ns(stamp)
         xs[i] = p.x
         ys[i] = p.y
         th[i] = quaternion_to_yaw(q.x, q.y, q.z, q.w)
