@@ -29,6 +29,7 @@ from wmr_sim.dynamics import (
     RobotConfig,
     RobotModel,
     SimConfig,
+    left_wheel_rate,
     plant_rhs,
     wheel_centres,
 )
@@ -636,6 +637,50 @@ SIM_CASES: list[tuple[str, object, str]] = [
     ("disturbance_seed", 1.5, "disturbance_seed must be an integer"),
     ("disturbance_seed", "3", "disturbance_seed must be an integer"),
 ]
+
+
+@settings(max_examples=100, deadline=None)
+@given(p=robot_params)
+def test_coefficients_are_eq54_and_eq55_as_printed(p: dict[str, Any]) -> None:
+    model = RobotModel.from_config(RobotConfig(**p))
+    k = model.coefficients
+    _, _, i1, i2 = inertias(p)
+    mu = p["b"] / p["a"]
+    c = p["m_p"] * p["a"] * p["rho_r"]
+    d = i1 - mu**2 * i2
+    printed = {
+        "f2_x4x2": mu / d * c,
+        "f2_x4x4": (i1 / i2) / d * c,
+        "f4_x4x2": -1 / d * c,
+        "f4_x4x4": -mu / d * c,
+    }
+    for name, value in printed.items():
+        assert getattr(k, name) == pytest.approx(value, rel=1e-9), name
+    _, G_55 = eq54_eq55(p, 0.0, 0.0)
+    assert (k.g21, k.g22, k.g41, k.g42) == pytest.approx(tuple(G_55.ravel()), rel=1e-9, abs=1e-14)
+    assert (k.a, k.b, k.two_mu_b) == (p["a"], p["b"], 2.0 * mu)
+    # the model's f, the plant's rhs and the integrator all read these coefficients
+    x2, x4 = 1.7, -0.6
+    assert model.f(x2, x4) == (
+        x4 * (k.f2_x4x2 * x2 + k.f2_x4x4 * x4),
+        x4 * (k.f4_x4x2 * x2 + k.f4_x4x4 * x4),
+    )
+    rows = plant_rhs(0.0, (0.0, 0.0, 0.3, 0.0, 0.0, x2, x4), ZERO, (model, ZERO))
+    assert rows[5:] == model.f(x2, x4)
+    assert rows[4] == model.wheel_rates(x2, x4)[1]
+
+
+@given(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0))
+def test_privileged_inverts_speed(v: float, omega: float) -> None:
+    dphi1, dtheta = MODEL.privileged(v, omega)
+    assert dtheta == omega
+    assert dphi1 == (v - MODEL.config.b * omega) / MODEL.config.a
+    assert MODEL.speed(dphi1, dtheta) == pytest.approx(v, abs=1e-12)
+    # the array form (series, figures) is the scalar form element by element
+    vs, ws = np.array([v, 2.0 * v, -v]), np.array([omega, -omega, 0.5])
+    out = left_wheel_rate(vs, ws, MODEL.config.a, MODEL.config.b)
+    expected = [MODEL.privileged(float(x), float(w))[0] for x, w in zip(vs, ws, strict=True)]
+    assert out.tolist() == expected
 
 
 @pytest.mark.parametrize(("name", "value", "message"), SIM_CASES)

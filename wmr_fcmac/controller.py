@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_continuous_lyapunov
 
-from wmr_sim.dynamics import RobotModel
+from wmr_sim.dynamics import RobotModel, left_wheel_rate
 from wmr_tracking import checks
 from wmr_tracking.fields import check_ranges, spec
 
@@ -198,6 +198,48 @@ class StepInfo(NamedTuple):
     saturated: bool
 
 
+class _StepConstants(NamedTuple):
+    """What ``Fcmac.step`` reads, unpacked into locals at its top (faster than attributes).
+
+    Eq. 7 (a, b); the e_iᵀP_i b rows (pb11, pb12), (pb21, pb22); Λ (l11, l12), (l21,
+    l22) (eq. 57); −f̄'s coefficients, the model's f coefficients negated (eq. 54);
+    Ḡ = G (eq. 55); the robust term (index into ``ROBUST_TERMS``) and 1/B; the options;
+    γ, σ of f̂ and Ê (eqs. 33, 35); the torque limit.
+    """
+
+    a: float
+    b: float
+    pb11: float
+    pb12: float
+    pb21: float
+    pb22: float
+    l11: float
+    l12: float
+    l21: float
+    l22: float
+    nf2_x4x2: float
+    nf2_x4x4: float
+    nf4_x4x2: float
+    nf4_x4x4: float
+    g21: float
+    g22: float
+    g41: float
+    g42: float
+    robust: int
+    inv_B: float
+    use_measured: bool
+    adapt_f: bool
+    gf1: float
+    gf2: float
+    sf1: float
+    sf2: float
+    ge1: float
+    ge2: float
+    se1: float
+    se2: float
+    limit: float
+
+
 def weight_norms(state: FcmacState) -> tuple[float, float]:
     """Euclidean norms (‖w_f‖, ‖w_g‖) of the f̂ and the Ĝ weights, for diagnostics."""
     return (
@@ -280,33 +322,43 @@ class Fcmac:
             )
         )
         G = model.G
-        self._G = (float(G[0, 0]), float(G[0, 1]), float(G[1, 0]), float(G[1, 1]))
+        k = model.coefficients
         sigma_min = float(np.linalg.svd(G, compute_uv=False)[-1])
         self.g_weight_bound = config.g_guard * sigma_min / 2.0
-        self._a = model.config.a
-        self._b = model.config.b
-        Mi = model.M_inv
-        self._k = (
-            model.config.a,
-            model.config.b,
-            *self._pb[0],
-            *self._pb[1],
-            *config.gains[0],
-            *config.gains[1],
-            float(Mi[0, 0]) * model.c,
-            -float(Mi[0, 1]) * model.c,
-            float(Mi[1, 0]) * model.c,
-            -float(Mi[1, 1]) * model.c,
-            *self._G,
-            ROBUST_TERMS.index(config.robust),
-            1.0 / config.sat_boundary,
-            config.inputs == "measured",
-            config.adapt_f,
-            *config.gamma_f,
-            *config.sigma_f,
-            *config.gamma_e,
-            *config.sigma_e,
-            config.torque_limit,
+        (pb11, pb12), (pb21, pb22) = self._pb
+        (l11, l12), (l21, l22) = config.gains
+        self._k = _StepConstants(
+            a=k.a,
+            b=k.b,
+            pb11=pb11,
+            pb12=pb12,
+            pb21=pb21,
+            pb22=pb22,
+            l11=l11,
+            l12=l12,
+            l21=l21,
+            l22=l22,
+            nf2_x4x2=-k.f2_x4x2,
+            nf2_x4x4=-k.f2_x4x4,
+            nf4_x4x2=-k.f4_x4x2,
+            nf4_x4x4=-k.f4_x4x4,
+            g21=k.g21,
+            g22=k.g22,
+            g41=k.g41,
+            g42=k.g42,
+            robust=ROBUST_TERMS.index(config.robust),
+            inv_B=1.0 / config.sat_boundary,
+            use_measured=config.inputs == "measured",
+            adapt_f=config.adapt_f,
+            gf1=config.gamma_f[0],
+            gf2=config.gamma_f[1],
+            sf1=config.sigma_f[0],
+            sf2=config.sigma_f[1],
+            ge1=config.gamma_e[0],
+            ge2=config.gamma_e[1],
+            se1=config.sigma_e[0],
+            se2=config.sigma_e[1],
+            limit=config.torque_limit,
         )
 
     def _adapt_g(
@@ -336,7 +388,7 @@ class Fcmac:
 
     def privileged(self, v: float, omega: float) -> tuple[float, float]:
         """(φ̇1, θ̇) [rad/s] from (v [m/s], ω [rad/s]): φ̇1 = (v − bω)/a, θ̇ = ω (eq. 7)."""
-        return (v - self._b * omega) / self._a, omega
+        return self.model.privileged(v, omega)
 
     def step(
         self,
@@ -352,16 +404,17 @@ class Fcmac:
         level; ``dt`` [s] is the time to the next step, over which the adaptive laws
         are integrated.
         """
-        (a, b, pb11, pb12, pb21, pb22, l11, l12, l21, l22, m11, m12, m21, m22,
-         g11, g12, g21, g22, robust, inv_B, use_measured, adapt_f, gf1, gf2, sf1, sf2,
+        (a, b, pb11, pb12, pb21, pb22, l11, l12, l21, l22,
+         nf2_x4x2, nf2_x4x4, nf4_x4x2, nf4_x4x4, g21, g22, g41, g42,
+         robust, inv_B, use_measured, adapt_f, gf1, gf2, sf1, sf2,
          ge1, ge2, se1, se2, limit) = self._k  # fmt: skip
         phi1, dphi1, theta, dtheta = obs
         s_d, theta_d, v_d, w_d, dv_d, dw_d = ref
-        # planned privileged reference and its analytic acceleration
-        phi1_d = (s_d - b * theta_d) / a
-        dphi1_d = (v_d - b * w_d) / a
-        ddphi1_d = (dv_d - b * dw_d) / a
-        dphi1_c = (cmd[0] - b * cmd[1]) / a
+        # planned privileged reference and its analytic acceleration (eq. 7 inverted)
+        phi1_d = left_wheel_rate(s_d, theta_d, a, b)
+        dphi1_d = left_wheel_rate(v_d, w_d, a, b)
+        ddphi1_d = left_wheel_rate(dv_d, dw_d, a, b)
+        dphi1_c = left_wheel_rate(cmd[0], cmd[1], a, b)
         dtheta_c = cmd[1]
         if state.started:
             eta1, eta2 = state.eta
@@ -393,18 +446,24 @@ class Fcmac:
             ur1 = ur2 = 0.0
 
         # −f̄ = M⁻¹ C ẏ, eq. 54
-        r1 = dtheta * (m11 * dphi1 + m12 * dtheta) - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
-        r2 = dtheta * (m21 * dphi1 + m22 * dtheta) - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
+        r1 = (
+            dtheta * (nf2_x4x2 * dphi1 + nf2_x4x4 * dtheta)
+            - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
+        )  # fmt: skip
+        r2 = (
+            dtheta * (nf4_x4x2 * dphi1 + nf4_x4x4 * dtheta)
+            - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
+        )  # fmt: skip
 
         w_g = state.w_g
         if w_g:
-            g11 += sum(map(mul, phi, w_g[0]))
-            g12 += sum(map(mul, phi, w_g[1]))
-            g21 += sum(map(mul, phi, w_g[2]))
-            g22 += sum(map(mul, phi, w_g[3]))
-        det = g11 * g22 - g12 * g21
-        tau1 = (g22 * r1 - g12 * r2) / det
-        tau2 = (g11 * r2 - g21 * r1) / det
+            g21 += sum(map(mul, phi, w_g[0]))
+            g22 += sum(map(mul, phi, w_g[1]))
+            g41 += sum(map(mul, phi, w_g[2]))
+            g42 += sum(map(mul, phi, w_g[3]))
+        det = g21 * g42 - g22 * g41
+        tau1 = (g42 * r1 - g22 * r2) / det
+        tau2 = (g21 * r2 - g41 * r1) / det
         saturated = abs(tau1) > limit or abs(tau2) > limit
         if saturated:
             tau1 = max(-limit, min(limit, tau1))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,12 +58,46 @@ class RobotConfig:
         check_ranges(self)
 
 
+Real = TypeVar("Real", float, NDArray[np.float64])
+
+
+def left_wheel_rate(v: Real, omega: Real, a: float, b: float) -> Real:
+    """φ̇1 = (v − b ω)/a [rad/s], eq. 7 solved for the left wheel, for floats or arrays.
+
+    The same map takes (s, θ) to φ1 and (v̇, ω̇) to φ̈1 (eq. 7 is linear).
+    """
+    return (v - b * omega) / a
+
+
+class DynamicsCoefficients(NamedTuple):
+    """The constants of eqs. 7, 54 and 55 that the integrator and the controller use.
+
+    With x = (φ1, φ̇1, θ, θ̇) = (x1, x2, x3, x4) (eq. 62), f = −M⁻¹Cẏ (eq. 54) is
+    f2 = x4 (f2_x4x2 x2 + f2_x4x4 x4) (φ̈1) and f4 = x4 (f4_x4x2 x2 + f4_x4x4 x4) (θ̈);
+    the torque enters through G = M⁻¹B (eq. 55), rows 2 and 4: (g21, g22), (g41, g42).
+    Kinematics (eq. 7): v = a φ̇1 + b θ̇, φ̇2 = φ̇1 + two_mu_b θ̇.
+    """
+
+    a: float
+    b: float
+    two_mu_b: float
+    f2_x4x2: float
+    f2_x4x4: float
+    f4_x4x2: float
+    f4_x4x4: float
+    g21: float
+    g22: float
+    g41: float
+    g42: float
+
+
 @dataclass(frozen=True)
 class RobotModel:
     """Derived constants of the dynamics, validated once (M must be invertible).
 
     Build it with ``RobotModel.from_config``. ``G`` is 2×2 (the non-zero rows 2 and 4
-    of the paper's 4×2 G); ``c = m_p a ρr``.
+    of the paper's 4×2 G); ``c = m_p a ρr``; ``coefficients`` are eqs. 7, 54 and 55 as
+    scalars, computed here once.
     """
 
     config: RobotConfig
@@ -77,6 +111,7 @@ class RobotModel:
     M_inv: NDArray[np.float64] = field(repr=False)
     B: NDArray[np.float64] = field(repr=False)
     G: NDArray[np.float64] = field(repr=False)
+    coefficients: DynamicsCoefficients = field(repr=False)
 
     @classmethod
     def from_config(cls, config: RobotConfig) -> RobotModel:
@@ -107,6 +142,21 @@ class RobotModel:
             )
         M_inv = np.linalg.inv(M)
         B = np.array([[0.0, 2.0 * mu_b], [1.0, 1.0]])
+        G = M_inv @ B
+        c = config.m_p * a * config.rho_r
+        coefficients = DynamicsCoefficients(
+            a=a,
+            b=b,
+            two_mu_b=2.0 * mu_b,
+            f2_x4x2=-float(M_inv[0, 0]) * c,
+            f2_x4x4=float(M_inv[0, 1]) * c,
+            f4_x4x2=-float(M_inv[1, 0]) * c,
+            f4_x4x4=float(M_inv[1, 1]) * c,
+            g21=float(G[0, 0]),
+            g22=float(G[0, 1]),
+            g41=float(G[1, 0]),
+            g42=float(G[1, 1]),
+        )
         return cls(
             config=config,
             mu_b=mu_b,
@@ -114,11 +164,12 @@ class RobotModel:
             I_p=I_p,
             I1=I1,
             I2=I2,
-            c=config.m_p * a * config.rho_r,
+            c=c,
             M=M,
             M_inv=M_inv,
             B=B,
-            G=M_inv @ B,
+            G=G,
+            coefficients=coefficients,
         )
 
     def speed(self, dphi1: float, dtheta: float) -> float:
@@ -127,16 +178,18 @@ class RobotModel:
 
     def wheel_rates(self, dphi1: float, dtheta: float) -> tuple[float, float]:
         """(φ̇1, φ̇2) [rad/s] of the left and right wheel: φ̇2 = φ̇1 + 2 μb θ̇ (xvi)."""
-        return dphi1, dphi1 + 2.0 * self.mu_b * dtheta
+        return dphi1, dphi1 + self.coefficients.two_mu_b * dtheta
+
+    def privileged(self, v: float, omega: float) -> tuple[float, float]:
+        """(φ̇1, θ̇) [rad/s] from (v [m/s], ω [rad/s]): the inverse of ``speed`` (eq. 7)."""
+        return left_wheel_rate(v, omega, self.config.a, self.config.b), omega
 
     def f(self, dphi1: float, dtheta: float) -> tuple[float, float]:
         """Drift accelerations (φ̈1, θ̈) [rad/s²] = −M⁻¹ C ẏ, eq. 54 rows 2 and 4."""
-        Mi = self.M_inv
-        c1 = self.c * dtheta * dphi1
-        c2 = -self.c * dtheta * dtheta
+        k = self.coefficients
         return (
-            -(float(Mi[0, 0]) * c1 + float(Mi[0, 1]) * c2),
-            -(float(Mi[1, 0]) * c1 + float(Mi[1, 1]) * c2),
+            dtheta * (k.f2_x4x2 * dphi1 + k.f2_x4x4 * dtheta),
+            dtheta * (k.f4_x4x2 * dphi1 + k.f4_x4x4 * dtheta),
         )
 
 
@@ -247,51 +300,37 @@ def plant_rhs(
     """
     model, (o1, o2) = params
     _, _, theta, _, _, dphi1, dtheta = state
-    G = model.G
-    cfg = model.config
+    k = model.coefficients
     f1, f2 = model.f(dphi1, dtheta)
-    v = cfg.a * dphi1 + cfg.b * dtheta
+    v = model.speed(dphi1, dtheta)
     return (
         v * math.cos(theta),
         v * math.sin(theta),
         dtheta,
         dphi1,
-        dphi1 + 2.0 * model.mu_b * dtheta,
-        f1 + float(G[0, 0]) * u[0] + float(G[0, 1]) * u[1] + o1,
-        f2 + float(G[1, 0]) * u[0] + float(G[1, 1]) * u[1] + o2,
+        model.wheel_rates(dphi1, dtheta)[1],
+        f1 + k.g21 * u[0] + k.g22 * u[1] + o1,
+        f2 + k.g41 * u[0] + k.g42 * u[1] + o2,
     )
 
 
 class Integrator:
-    """Fixed-step RK4 of ``plant_rhs``, with the model's constants unpacked once."""
+    """Fixed-step RK4 of ``plant_rhs``, on the model's ``coefficients`` (eqs. 7, 54, 55)."""
 
     def __init__(self, model: RobotModel, dt: float, substeps: int = 1) -> None:
         self.model = model
         self.dt = checks.positive("dt", dt)
         self.substeps = checks.integer("substeps", substeps, 1)
-        Mi = model.M_inv
-        G = model.G
-        self._k = (
-            model.config.a,
-            model.config.b,
-            2.0 * model.mu_b,
-            -float(Mi[0, 0]) * model.c,
-            float(Mi[0, 1]) * model.c,
-            -float(Mi[1, 0]) * model.c,
-            float(Mi[1, 1]) * model.c,
-            float(G[0, 0]),
-            float(G[0, 1]),
-            float(G[1, 0]),
-            float(G[1, 1]),
-        )
 
     def step(
         self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
     ) -> PlantState:
         """Advance ``state`` by dt with torque ``tau`` [N m] and ``offset`` = Δf + d held."""
-        a, b, two_mu, m11, m12, m21, m22, g11, g12, g21, g22 = self._k
-        u1 = g11 * tau[0] + g12 * tau[1] + offset[0]
-        u2 = g21 * tau[0] + g22 * tau[1] + offset[1]
+        # unpacked into locals: the stages read them 4 × substeps times
+        (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4,
+         g21, g22, g41, g42) = self.model.coefficients  # fmt: skip
+        u1 = g21 * tau[0] + g22 * tau[1] + offset[0]
+        u2 = g41 * tau[0] + g42 * tau[1] + offset[1]
         h = self.dt / self.substeps
         h2 = 0.5 * h
         h6 = h / 6.0
@@ -302,30 +341,30 @@ class Integrator:
             # stage 1
             v = a * w1 + b * w2
             k1x, k1y = v * cos(th), v * sin(th)
-            k1t, k1p, k1q = w2, w1, w1 + two_mu * w2
-            k1a = w2 * (m11 * w1 + m12 * w2) + u1
-            k1b = w2 * (m21 * w1 + m22 * w2) + u2
+            k1t, k1p, k1q = w2, w1, w1 + two_mu_b * w2
+            k1a = w2 * (f2_x4x2 * w1 + f2_x4x4 * w2) + u1
+            k1b = w2 * (f4_x4x2 * w1 + f4_x4x4 * w2) + u2
             # stage 2
             th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
             v = a * a1 + b * a2
             k2x, k2y = v * cos(th_s), v * sin(th_s)
-            k2t, k2p, k2q = a2, a1, a1 + two_mu * a2
-            k2a = a2 * (m11 * a1 + m12 * a2) + u1
-            k2b = a2 * (m21 * a1 + m22 * a2) + u2
+            k2t, k2p, k2q = a2, a1, a1 + two_mu_b * a2
+            k2a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k2b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
             # stage 3
             th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
             v = a * a1 + b * a2
             k3x, k3y = v * cos(th_s), v * sin(th_s)
-            k3t, k3p, k3q = a2, a1, a1 + two_mu * a2
-            k3a = a2 * (m11 * a1 + m12 * a2) + u1
-            k3b = a2 * (m21 * a1 + m22 * a2) + u2
+            k3t, k3p, k3q = a2, a1, a1 + two_mu_b * a2
+            k3a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k3b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
             # stage 4
             th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
             v = a * a1 + b * a2
             k4x, k4y = v * cos(th_s), v * sin(th_s)
-            k4t, k4p, k4q = a2, a1, a1 + two_mu * a2
-            k4a = a2 * (m11 * a1 + m12 * a2) + u1
-            k4b = a2 * (m21 * a1 + m22 * a2) + u2
+            k4t, k4p, k4q = a2, a1, a1 + two_mu_b * a2
+            k4a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k4b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
             x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
             y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
             th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)

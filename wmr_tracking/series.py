@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_planner.reference import Reference
+from wmr_sim.dynamics import left_wheel_rate
 
 Array = NDArray[np.float64]
 Pair = tuple[float, float]
@@ -65,12 +66,12 @@ class TrackingSeries:
     @property
     def dphi1_c(self) -> Array:
         """The compensated left-wheel rate reference φ̇1_c = (v_c − b w_c)/a [rad/s]."""
-        return (self.v_c - self.b * self.w_c) / self.a
+        return left_wheel_rate(self.v_c, self.w_c, self.a, self.b)
 
     @property
     def dphi1_d(self) -> Array:
         """The planned left-wheel rate φ̇1_d = (v_d − b w_d)/a [rad/s]."""
-        return (self.v_d - self.b * self.w_d) / self.a
+        return left_wheel_rate(self.v_d, self.w_d, self.a, self.b)
 
 
 @dataclass
