@@ -29,6 +29,7 @@ from wmr_sim.dynamics import (
     RobotConfig,
     RobotModel,
     SimConfig,
+    acceleration_offset,
     left_wheel_rate,
     plant_rhs,
     wheel_centres,
@@ -543,6 +544,17 @@ def test_zero_amplitude_gives_zeros() -> None:
     assert [stream.at(k) for k in (0, 1, 5000, 2)] == [(0.0, 0.0)] * 4
     assert np.array_equal(stream.block(10), np.zeros((10, 2)))
     assert stream.block(0).shape == (0, 2)
+
+
+@given(
+    st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
+    st.tuples(st.floats(0.0, 50.0), st.floats(0.0, 50.0)),
+)
+def test_acceleration_offset_adds_delta_f_and_d_per_row(
+    delta_f: tuple[float, float], d: tuple[float, float]
+) -> None:
+    assert acceleration_offset(delta_f, d) == (delta_f[0] + d[0], delta_f[1] + d[1])
+    assert acceleration_offset(delta_f, ZERO) == delta_f
 
 
 def test_disturbance_bad_arguments() -> None:

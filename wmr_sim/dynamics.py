@@ -287,6 +287,13 @@ class DisturbanceStream:
         return self._rows[k - self._start]
 
 
+def acceleration_offset(
+    delta_f: tuple[float, float], d: tuple[float, float]
+) -> tuple[float, float]:
+    """The acceleration offset Δf + d(t) [rad/s²] on (φ̈1, θ̈), held over a step (eqs. 69, 73)."""
+    return delta_f[0] + d[0], delta_f[1] + d[1]
+
+
 def plant_rhs(
     t: float,
     state: tuple[float, ...],

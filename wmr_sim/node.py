@@ -42,7 +42,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel, SimConfig
+from wmr_sim.dynamics import (
+    DisturbanceStream,
+    Integrator,
+    PlantState,
+    RobotModel,
+    SimConfig,
+    acceleration_offset,
+)
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking import checks
 from wmr_tracking.fields import check_ranges, spec
@@ -236,10 +243,9 @@ class SimNode(Node):
         """Integrate one control period with ``tau`` held, then publish the new state."""
         if self.finished:
             return
-        delta_f = self._sim_params.config.delta_f
-        d1, d2 = self.disturbance.at(self.k)
+        offset = acceleration_offset(self._sim_params.config.delta_f, self.disturbance.at(self.k))
         self.tau = tau
-        self.state = self.integrator.step(self.state, tau, (delta_f[0] + d1, delta_f[1] + d2))
+        self.state = self.integrator.step(self.state, tau, offset)
         self.k += 1
         t_end = self.options.t_end
         self._publish_state()

@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 from wmr_fcmac.controller import Fcmac, Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator
 from wmr_planner.reference import PublishedPlan, published_plan
-from wmr_sim.dynamics import DisturbanceStream, Integrator, PlantState, RobotModel
+from wmr_sim.dynamics import (
+    DisturbanceStream,
+    Integrator,
+    PlantState,
+    RobotModel,
+    acceleration_offset,
+)
 from wmr_tracking.composition import Scenario
 from wmr_tracking.series import TrackingSeries
 
@@ -96,12 +102,11 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
     rx, ry, rth, rv, rw, rdv, rdw, rs = (ref_cols[n].tolist() for n in REF_FIELDS)
 
     sim_cfg = scenario.sim
-    offsets = np.broadcast_to(np.asarray(sim_cfg.delta_f), (steps, 2)).copy()
-    if sim_cfg.disturbance_amplitude > 0.0:
-        offsets += DisturbanceStream(sim_cfg.disturbance_amplitude, sim_cfg.disturbance_seed).block(
-            steps
-        )
-    offset_rows = [(float(a), float(b)) for a, b in offsets]
+    disturbance = DisturbanceStream(sim_cfg.disturbance_amplitude, sim_cfg.disturbance_seed)
+    d_rows = (
+        disturbance.block(steps).tolist() if disturbance.amplitude > 0.0 else [(0.0, 0.0)] * steps
+    )
+    offset_rows = [acceleration_offset(sim_cfg.delta_f, (d1, d2)) for d1, d2 in d_rows]
 
     fuzzy = FuzzyCompensator(scenario.fuzzy)
     controller = Fcmac(scenario.fcmac, model)
