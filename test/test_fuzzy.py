@@ -31,9 +31,9 @@ from wmr_fuzzy.compensator import (
     FuzzyConfig,
     membership,
     posture_error,
-    wrap_angle,
 )
 from wmr_tracking.config import config_dir, load_yaml
+from wmr_tracking.convert import wrap_angle
 
 INF = math.inf
 MIRROR = {"PB": "NB", "PM": "NM", "PS": "NS", "ZE": "ZE", "NS": "PS", "NM": "PM", "NB": "PB"}

@@ -5,13 +5,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from wmr_fcmac.controller import FcmacConfig
 from wmr_tracking.composition import load_scenario
-from wmr_tracking.convert import quaternion_to_yaw, unwrap_towards, yaw_to_quaternion
+from wmr_tracking.convert import (
+    quaternion_to_yaw,
+    unwrap_towards,
+    unwrap_towards_array,
+    wrap_angle,
+    wrap_angles,
+    yaw_to_quaternion,
+)
 from wmr_tracking.fields import FieldDoc, check_ranges, spec
 from wmr_tracking.ros.params import (
     ConfigError,
@@ -131,3 +139,28 @@ def test_unwrap_towards_picks_the_nearest_turn(angle: float, previous: float) ->
     out = unwrap_towards(angle, previous)
     assert abs(out - previous) <= math.pi + 1e-9
     assert abs(math.remainder(out - angle, 2 * math.pi)) < 1e-9
+
+
+ANGLES = st.lists(st.floats(-100.0, 100.0), min_size=1, max_size=20)
+
+
+@given(ANGLES)
+def test_wrap_angles_is_wrap_angle_element_by_element(angles: list[float]) -> None:
+    edges = [math.pi, -math.pi, 3 * math.pi, 0.0, -0.0]
+    values = np.array(angles + edges)
+    assert wrap_angles(values).tolist() == [wrap_angle(v) for v in values.tolist()]
+    assert wrap_angle(-math.pi) == math.pi and wrap_angle(math.pi) == math.pi
+
+
+@given(ANGLES, ANGLES)
+def test_unwrap_towards_array_picks_the_nearest_turn(
+    angles: list[float], refs: list[float]
+) -> None:
+    n = min(len(angles), len(refs))
+    angle, ref = np.array(angles[:n]), np.array(refs[:n])
+    out = unwrap_towards_array(angle, ref)
+    scalar = np.array([unwrap_towards(a, r) for a, r in zip(angle, ref, strict=True)])
+    assert np.all(np.abs(out - ref) <= math.pi + 1e-9)
+    # the scalar form's turn, to the rounding of its ±π (away from the ±π tie)
+    clear = np.abs(np.remainder(angle - ref + np.pi, 2 * np.pi) - np.pi) < np.pi - 1e-6
+    assert np.allclose(out[clear], scalar[clear], rtol=0.0, atol=1e-12)

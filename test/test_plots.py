@@ -262,7 +262,7 @@ def test_posture_errors_are_inertial_and_wrapped() -> None:
     np.testing.assert_allclose(ydata(x_line), series.x_d - series.x)
     np.testing.assert_allclose(ydata(y_line), series.y_d - series.y)
     theta_e = ydata(th_line)
-    assert np.all((theta_e >= -np.pi) & (theta_e < np.pi))
+    assert np.all((theta_e > -np.pi) & (theta_e <= np.pi))  # wrap_angle's (−π, π]
     expected = np.angle(np.exp(1j * (series.theta_d + 0.1 - series.theta)))
     np.testing.assert_allclose(np.cos(theta_e), np.cos(expected), atol=1e-12)
     assert figure.axes[3].get_yscale() == "log"

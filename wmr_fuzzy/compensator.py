@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_tracking import checks
+from wmr_tracking.convert import wrap_angle
 from wmr_tracking.fields import check_ranges, spec
 
 INPUTS = ("de", "vartheta_e", "theta_e")
@@ -38,9 +39,6 @@ OUTPUTS = ("dv", "dw")
 """Output variables: Δv [m/s] and Δw [rad/s]."""
 
 AND_OPERATORS = ("product", "min")
-
-_TWO_PI = 2.0 * math.pi
-
 
 def membership(points: Sequence[float], x: float) -> float:
     """Membership of ``x`` in a triangle (a, b, c) or trapezoid (a, b, c, d), in [0, 1]."""
@@ -272,14 +270,6 @@ class PostureError(NamedTuple):
     theta_e: float
     de: float
     vartheta_e: float
-
-
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle [rad] to (-π, π]."""
-    wrapped = math.fmod(angle + math.pi, _TWO_PI)
-    if wrapped <= 0.0:
-        wrapped += _TWO_PI
-    return wrapped - math.pi
 
 
 def posture_error(

@@ -59,6 +59,7 @@ from scipy.linalg import null_space
 from scipy.optimize import minimize, minimize_scalar
 
 from wmr_tracking import checks
+from wmr_tracking.convert import unwrap_towards_array
 from wmr_tracking.fields import check_ranges, spec
 
 FloatArray = npt.NDArray[np.float64]
@@ -276,8 +277,7 @@ class SplinePath:
         d1 = self._derivatives[1](uu)
         raw = np.arctan2(d1[..., 1], d1[..., 0])
         ref = np.interp(uu, self._table_u, self._table_theta)
-        out: FloatArray = ref + (raw - ref + np.pi) % (2.0 * np.pi) - np.pi
-        return out
+        return unwrap_towards_array(raw, ref)
 
     def arc_length(self, u: npt.ArrayLike) -> FloatArray:
         """Arc length s(u) from the start to u [m], Gauss-Legendre on the partial span."""

@@ -1,7 +1,10 @@
 """Conversions shared by the nodes and the headless runner, so both compute alike.
 
 Stamps are integer nanoseconds; seconds are ``ns / 1e9``. Planar headings travel as
-yaw-only quaternions. Pure Python and numpy.
+yaw-only quaternions. Every angle wrap and unwrap of the package is here: ``wrap_angle``
+(and ``wrap_angles`` for arrays) to (−π, π], ``unwrap_towards`` (and
+``unwrap_towards_array``) to the turn nearest a reference; a whole sequence is unwrapped
+by ``np.unwrap``. Pure Python and numpy.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 NS_PER_S = 1_000_000_000
+_TWO_PI = 2.0 * math.pi
 
 
 def ns_to_s(ns: int) -> float:
@@ -43,3 +47,31 @@ def yaw_roundtrip(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
 def unwrap_towards(angle: float, previous: float) -> float:
     """The angle equal to ``angle`` modulo 2π that is nearest to ``previous`` [rad]."""
     return previous + math.remainder(angle - previous, 2.0 * math.pi)
+
+
+def unwrap_towards_array(
+    angle: NDArray[np.float64], reference: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``unwrap_towards`` for arrays, ``reference`` + ((angle − reference + π) mod 2π) − π.
+
+    It rounds differently from ``unwrap_towards`` (the ±π cost up to ulp(π) of the
+    difference), and the planner's headings, so every plan, are these exact values.
+    """
+    out: NDArray[np.float64] = reference + (angle - reference + np.pi) % (2.0 * np.pi) - np.pi
+    return out
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle [rad] to (−π, π]."""
+    wrapped = math.fmod(angle + math.pi, _TWO_PI)
+    if wrapped <= 0.0:
+        wrapped += _TWO_PI
+    return wrapped - math.pi
+
+
+def wrap_angles(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``wrap_angle`` element by element (the same operations), to (−π, π] [rad]."""
+    wrapped = np.fmod(angle + math.pi, _TWO_PI)
+    wrapped = np.where(wrapped <= 0.0, wrapped + _TWO_PI, wrapped)
+    out: NDArray[np.float64] = wrapped - math.pi
+    return out

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from wmr_fuzzy.compensator import DOMAINS, INPUTS, OUTPUTS, FuzzyConfig, membership
 from wmr_planner.spline import SplinePath, plan_path
 from wmr_sim.dynamics import wheel_centres
+from wmr_tracking.convert import wrap_angles
 from wmr_tracking.headless import RunLog
 from wmr_tracking.metrics import CONVERGED_M, time_to_converge
 from wmr_tracking.series import TrackingSeries
@@ -155,12 +156,6 @@ def _line(ax: Axes, t: Array, y: Array, **kwargs: Any) -> None:
     """Plot a time series through its min/max envelope."""
     tt, yy = envelope(t, y)
     ax.plot(tt, yy, **kwargs)
-
-
-def _wrap(angle: Array) -> Array:
-    """Wrap angles [rad] to [−π, π)."""
-    out: Array = (angle + np.pi) % (2.0 * np.pi) - np.pi
-    return out
 
 
 def _equal_aspect_height(x: Array, y: Array, axes_width: float, extra: float) -> float:
@@ -487,7 +482,7 @@ def posture_errors_figure(series: TrackingSeries) -> Figure:
     t = series.t
     x_e = series.x_d - series.x
     y_e = series.y_d - series.y
-    theta_e = _wrap(series.theta_d - series.theta)
+    theta_e = wrap_angles(series.theta_d - series.theta)
     error = np.hypot(x_e, y_e)
     t_conv = time_to_converge(t, error)
 
