@@ -40,6 +40,7 @@ OUTPUTS = ("dv", "dw")
 
 AND_OPERATORS = ("product", "min")
 
+
 def membership(points: Sequence[float], x: float) -> float:
     """Membership of ``x`` in a triangle (a, b, c) or trapezoid (a, b, c, d), in [0, 1]."""
     if len(points) == 3:

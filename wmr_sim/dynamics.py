@@ -328,6 +328,7 @@ class Integrator:
         self.model = model
         self.dt = checks.positive("dt", dt)
         self.substeps = checks.integer("substeps", substeps, 1)
+        self.coefficients = model.coefficients
 
     def step(
         self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
@@ -335,7 +336,7 @@ class Integrator:
         """Advance ``state`` by dt with torque ``tau`` [N m] and ``offset`` = Δf + d held."""
         # unpacked into locals: the stages read them 4 × substeps times
         (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4,
-         g21, g22, g41, g42) = self.model.coefficients  # fmt: skip
+         g21, g22, g41, g42) = self.coefficients  # fmt: skip
         u1 = g21 * tau[0] + g22 * tau[1] + offset[0]
         u2 = g41 * tau[0] + g42 * tau[1] + offset[1]
         h = self.dt / self.substeps
