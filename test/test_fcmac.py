@@ -828,3 +828,18 @@ FCMAC_CASES: list[tuple[str, object, str]] = [
 def test_fcmac_config_rejects(name: str, value: object, message: str) -> None:
     with pytest.raises(ValueError, match=re.escape(message)):
         fcmac_config({name: value})
+
+
+def test_step_unpacks_its_constants_by_name_and_negates_the_model_f() -> None:
+    # the step's first locals are the constants' fields, in order
+    fields = type(controller().constants)._fields
+    code = Fcmac.step.__code__
+    assert code.co_varnames[code.co_argcount : code.co_argcount + len(fields)] == fields
+    c = controller()
+    assert c._k == tuple(c.constants)
+    k = MODEL.coefficients
+    # −f̄ is the model's f (eq. 54) negated, exactly; Ḡ is the model's G (eq. 55)
+    assert (c.constants.nf2_x4x2, c.constants.nf2_x4x4) == (-k.f2_x4x2, -k.f2_x4x4)
+    assert (c.constants.nf4_x4x2, c.constants.nf4_x4x4) == (-k.f4_x4x2, -k.f4_x4x4)
+    assert c.constants[14:18] == (k.g21, k.g22, k.g41, k.g42)
+    assert (c.constants.a, c.constants.b) == (MODEL.config.a, MODEL.config.b)

@@ -24,6 +24,7 @@ from scipy.integrate import solve_ivp
 
 from wmr_sim.dynamics import (
     DisturbanceStream,
+    DynamicsCoefficients,
     Integrator,
     PlantState,
     RobotConfig,
@@ -680,6 +681,17 @@ def test_coefficients_are_eq54_and_eq55_as_printed(p: dict[str, Any]) -> None:
     rows = plant_rhs(0.0, (0.0, 0.0, 0.3, 0.0, 0.0, x2, x4), ZERO, (model, ZERO))
     assert rows[5:] == model.f(x2, x4)
     assert rows[4] == model.wheel_rates(x2, x4)[1]
+
+
+def test_integrator_unpacks_the_coefficients_by_name() -> None:
+    # the step's first locals are the coefficients' fields, in order: a reordering of
+    # either would read one constant as another
+    code = Integrator.step.__code__
+    first = code.co_varnames[
+        code.co_argcount : code.co_argcount + len(DynamicsCoefficients._fields)
+    ]
+    assert first == DynamicsCoefficients._fields
+    assert Integrator(MODEL, 1e-3)._k == tuple(MODEL.coefficients)
 
 
 @given(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0))

@@ -199,7 +199,7 @@ class StepInfo(NamedTuple):
 
 
 class _StepConstants(NamedTuple):
-    """What ``Fcmac.step`` reads, unpacked into locals at its top (faster than attributes).
+    """What ``Fcmac.step`` reads, unpacked into locals (field by field) at its top.
 
     Eq. 7 (a, b); the e_iᵀP_i b rows (pb11, pb12), (pb21, pb22); Λ (l11, l12), (l21,
     l22) (eq. 57); −f̄'s coefficients, the model's f coefficients negated (eq. 54);
@@ -327,7 +327,7 @@ class Fcmac:
         self.g_weight_bound = config.g_guard * sigma_min / 2.0
         (pb11, pb12), (pb21, pb22) = self._pb
         (l11, l12), (l21, l22) = config.gains
-        self._k = _StepConstants(
+        self.constants = _StepConstants(
             a=k.a,
             b=k.b,
             pb11=pb11,
@@ -360,6 +360,8 @@ class Fcmac:
             se2=config.sigma_e[1],
             limit=config.torque_limit,
         )
+        # a plain tuple to unpack: UNPACK_SEQUENCE's fast path takes exact tuples only
+        self._k = tuple(self.constants)
 
     def _adapt_g(
         self,

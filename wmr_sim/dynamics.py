@@ -328,15 +328,16 @@ class Integrator:
         self.model = model
         self.dt = checks.positive("dt", dt)
         self.substeps = checks.integer("substeps", substeps, 1)
-        self.coefficients = model.coefficients
+        # a plain tuple to unpack: UNPACK_SEQUENCE's fast path takes exact tuples only
+        self._k = tuple(model.coefficients)
 
     def step(
         self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
     ) -> PlantState:
         """Advance ``state`` by dt with torque ``tau`` [N m] and ``offset`` = Δf + d held."""
-        # unpacked into locals: the stages read them 4 × substeps times
+        # model.coefficients, field by field, as locals: the stages read them 4 × substeps times
         (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4,
-         g21, g22, g41, g42) = self.coefficients  # fmt: skip
+         g21, g22, g41, g42) = self._k  # fmt: skip
         u1 = g21 * tau[0] + g22 * tau[1] + offset[0]
         u2 = g41 * tau[0] + g42 * tau[1] + offset[1]
         h = self.dt / self.substeps
