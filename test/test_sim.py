@@ -24,11 +24,14 @@ from scipy.integrate import solve_ivp
 
 from wmr_sim.dynamics import (
     DisturbanceStream,
+    DynamicsCoefficients,
     Integrator,
     PlantState,
     RobotConfig,
     RobotModel,
     SimConfig,
+    acceleration_offset,
+    left_wheel_rate,
     plant_rhs,
     wheel_centres,
 )
@@ -544,6 +547,17 @@ def test_zero_amplitude_gives_zeros() -> None:
     assert stream.block(0).shape == (0, 2)
 
 
+@given(
+    st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
+    st.tuples(st.floats(0.0, 50.0), st.floats(0.0, 50.0)),
+)
+def test_acceleration_offset_adds_delta_f_and_d_per_row(
+    delta_f: tuple[float, float], d: tuple[float, float]
+) -> None:
+    assert acceleration_offset(delta_f, d) == (delta_f[0] + d[0], delta_f[1] + d[1])
+    assert acceleration_offset(delta_f, ZERO) == delta_f
+
+
 def test_disturbance_bad_arguments() -> None:
     with pytest.raises(ValueError, match="disturbance_amplitude must be >= 0"):
         DisturbanceStream(-1.0, 0)
@@ -636,6 +650,61 @@ SIM_CASES: list[tuple[str, object, str]] = [
     ("disturbance_seed", 1.5, "disturbance_seed must be an integer"),
     ("disturbance_seed", "3", "disturbance_seed must be an integer"),
 ]
+
+
+@settings(max_examples=100, deadline=None)
+@given(p=robot_params)
+def test_coefficients_are_eq54_and_eq55_as_printed(p: dict[str, Any]) -> None:
+    model = RobotModel.from_config(RobotConfig(**p))
+    k = model.coefficients
+    _, _, i1, i2 = inertias(p)
+    mu = p["b"] / p["a"]
+    c = p["m_p"] * p["a"] * p["rho_r"]
+    d = i1 - mu**2 * i2
+    printed = {
+        "f2_x4x2": mu / d * c,
+        "f2_x4x4": (i1 / i2) / d * c,
+        "f4_x4x2": -1 / d * c,
+        "f4_x4x4": -mu / d * c,
+    }
+    for name, value in printed.items():
+        assert getattr(k, name) == pytest.approx(value, rel=1e-9), name
+    _, G_55 = eq54_eq55(p, 0.0, 0.0)
+    assert (k.g21, k.g22, k.g41, k.g42) == pytest.approx(tuple(G_55.ravel()), rel=1e-9, abs=1e-14)
+    assert (k.a, k.b, k.two_mu_b) == (p["a"], p["b"], 2.0 * mu)
+    # the model's f, the plant's rhs and the integrator all read these coefficients
+    x2, x4 = 1.7, -0.6
+    assert model.f(x2, x4) == (
+        x4 * (k.f2_x4x2 * x2 + k.f2_x4x4 * x4),
+        x4 * (k.f4_x4x2 * x2 + k.f4_x4x4 * x4),
+    )
+    rows = plant_rhs(0.0, (0.0, 0.0, 0.3, 0.0, 0.0, x2, x4), ZERO, (model, ZERO))
+    assert rows[5:] == model.f(x2, x4)
+    assert rows[4] == model.wheel_rates(x2, x4)[1]
+
+
+def test_integrator_unpacks_the_coefficients_by_name() -> None:
+    # the step's first locals are the coefficients' fields, in order: a reordering of
+    # either would read one constant as another
+    code = Integrator.step.__code__
+    first = code.co_varnames[
+        code.co_argcount : code.co_argcount + len(DynamicsCoefficients._fields)
+    ]
+    assert first == DynamicsCoefficients._fields
+    assert Integrator(MODEL, 1e-3)._k == tuple(MODEL.coefficients)
+
+
+@given(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0))
+def test_privileged_inverts_speed(v: float, omega: float) -> None:
+    dphi1, dtheta = MODEL.privileged(v, omega)
+    assert dtheta == omega
+    assert dphi1 == (v - MODEL.config.b * omega) / MODEL.config.a
+    assert MODEL.speed(dphi1, dtheta) == pytest.approx(v, abs=1e-12)
+    # the array form (series, figures) is the scalar form element by element
+    vs, ws = np.array([v, 2.0 * v, -v]), np.array([omega, -omega, 0.5])
+    out = left_wheel_rate(vs, ws, MODEL.config.a, MODEL.config.b)
+    expected = [MODEL.privileged(float(x), float(w))[0] for x, w in zip(vs, ws, strict=True)]
+    assert out.tolist() == expected
 
 
 @pytest.mark.parametrize(("name", "value", "message"), SIM_CASES)
