@@ -47,7 +47,7 @@ from wmr_tracking.launcher import (
     resolve_executable,
     ros_args,
 )
-from wmr_tracking.metrics import saturated_steps, tracking_metrics
+from wmr_tracking.metrics import format_value, saturated_steps, tracking_metrics
 
 
 def scenario_at(name: str, rate: float, directory: Path) -> Path:
@@ -90,17 +90,6 @@ def sleep_loop_stamps(period_s: float, count: int) -> NDArray[np.int64]:
             time.sleep(delay)
         stamps.append(time.monotonic_ns())
     return np.array(stamps, dtype=np.int64)
-
-
-def fmt(value: Any) -> str:
-    """A metric for the table."""
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
 
 
 def main() -> int:
@@ -252,7 +241,7 @@ def main() -> int:
     }
     print(f"{'tracking':<26}{'realtime':>12}{'lockstep (headless)':>22}")
     for key, (got, ref) in figures.items():
-        print(f"{key:<26}{fmt(got):>12}{fmt(ref) if ref is not None else '':>22}")
+        print(f"{key:<26}{format_value(got):>12}{format_value(ref) if ref is not None else '':>22}")
     print(f"steps {end_ns // period_ns}; exit codes: {codes}; node logs in {work}")
     return 0
 

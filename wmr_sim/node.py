@@ -279,17 +279,22 @@ class SimNode(Node):
                 f"ignoring an answer to {ns} ns, the state is at {self.t_ns} ns"
             )
             return
+        tau = self._answer_torque(data)
+        self._answered_once = True
+        if self.finished:
+            self._held = tau
+            return
+        self._step(tau)
+
+    def _answer_torque(self, data: bytes) -> tuple[float, float]:
+        """(τ1, τ2) [N m] of a wheel_torques_stamped answer; zero, with an error log, if bad."""
         names = (self.options.left_joint, self.options.right_joint)
         try:
             _, tau1, tau2 = cdr.stamped_torque_values(data, names)
         except ValueError as err:
             self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
-            tau1, tau2 = 0.0, 0.0
-        self._answered_once = True
-        if self.finished:
-            self._held = (tau1, tau2)
-            return
-        self._step((tau1, tau2))
+            return (0.0, 0.0)
+        return (tau1, tau2)
 
     def _hold_answer(self, ns: int, data: bytes) -> None:
         """Realtime: hold this answer if it is newer than the held one, else ignore it.
@@ -300,13 +305,8 @@ class SimNode(Node):
         if self.finished or off_grid or k > self.k or k <= self._answer_k:
             self.ignored_answers += 1
             return
-        names = (self.options.left_joint, self.options.right_joint)
-        try:
-            _, tau1, tau2 = cdr.stamped_torque_values(data, names)
-        except ValueError as err:
-            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
-            tau1, tau2 = 0.0, 0.0
-        self._answer_k, self._answer_tau, self._answer_wall = k, (tau1, tau2), time.monotonic()
+        self._answer_k, self._answer_tau = k, self._answer_torque(data)
+        self._answer_wall = time.monotonic()
         self._answered_once = True
 
     def _watchdog(self) -> None:

@@ -108,21 +108,22 @@ def run_results(
     return results
 
 
+def format_value(value: Any) -> str:
+    """One metric as the tables print it: ``—`` for None, yes/no, 4 significant digits."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return ", ".join(format_value(v) for v in value)
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {format_value(v)}" for k, v in value.items())
+    return str(value)
+
+
 def format_table(results: dict[str, Any]) -> str:
     """A plain-text table of one run's metrics, for the terminal."""
-
-    def fmt(value: Any) -> str:
-        if value is None:
-            return "—"
-        if isinstance(value, bool):
-            return "yes" if value else "no"
-        if isinstance(value, float):
-            return f"{value:.4g}"
-        if isinstance(value, list):
-            return ", ".join(fmt(v) for v in value)
-        if isinstance(value, dict):
-            return ", ".join(f"{k} {fmt(v)}" for k, v in value.items())
-        return str(value)
-
     width = max(len(k) for k in results)
-    return "\n".join(f"{key:<{width}}  {fmt(value)}" for key, value in results.items())
+    return "\n".join(f"{key:<{width}}  {format_value(value)}" for key, value in results.items())
