@@ -402,10 +402,14 @@ class GraphRun:
         os.environ["WMR_EXECUTOR"] = self.executor_kind
         for name in NODES:
             if name == "sim_node":
-                # the sim starts the clock: first let the observer match cmd_vel
+                # the sim starts the clock: first let the observer match cmd_vel and hold
+                # the plan (a short run at 1 kHz can end before a late plan arrives)
                 _spin_until(
                     executor,
-                    lambda: observer.count_publishers("cmd_vel") > 0,
+                    lambda: (
+                        observer.count_publishers("cmd_vel") > 0
+                        and observer.plan.reference is not None
+                    ),
                     self.children,
                     60.0,
                     self.stop,

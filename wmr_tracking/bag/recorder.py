@@ -79,6 +79,8 @@ class BagRecorder(Node):
         self._ignored: set[str] = set()
         self.received = 0
         """Messages received (and written) so far."""
+        self.last_stamp_ns = 0
+        """Receive time of the newest message written [ns since the epoch]."""
         self.failure: BagWriteError | None = None
         """The write error that stopped the recording, if any."""
         self._log = node_logger(self)
@@ -173,6 +175,7 @@ class BagRecorder(Node):
             self.failure = exc
             return
         self.received += 1
+        self.last_stamp_ns = int(stamp)
 
     def stop_discovery(self) -> None:
         """Stop polling the graph (before draining)."""
@@ -185,13 +188,17 @@ def drain(
     timeout_s: float,
     idle_s: float = DRAIN_IDLE_S,
 ) -> None:
-    """Take every message already received: until none came for ``idle_s`` [s], or ``timeout_s``.
+    """Take every message received before the stop: until none of those came for ``idle_s``.
 
-    Idleness is wall time without a message, not a count of empty spins: a spin can
-    wake for something else (a guard condition, the cancelled discovery timer) while a
-    recorder that fell behind a fast graph still has thousands of messages queued.
+    Idleness is wall time without a message received before the stop, not a count of
+    empty spins: a spin can wake for something else (a guard condition, the cancelled
+    discovery timer) while a recorder that fell behind a fast graph still has thousands
+    of messages queued. Messages that arrive after the stop are written too, but do not
+    prolong the drain (a node that keeps publishing would otherwise hold it for
+    ``timeout_s``).
     """
     recorder.stop_discovery()
+    stop_ns = time.time_ns()
     start = time.monotonic()
     deadline = start + timeout_s
     count, changed = recorder.received, start
@@ -201,7 +208,9 @@ def drain(
             break
         executor.spin_once(timeout_sec=_IDLE_WAIT_S)
         if recorder.received != count:
-            count, changed = recorder.received, time.monotonic()
+            count = recorder.received
+            if recorder.last_stamp_ns < stop_ns:
+                changed = time.monotonic()
 
 
 def record(
