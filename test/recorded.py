@@ -16,8 +16,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from test.rosgraph import fresh_domain
+from wmr_common.convert import yaw_to_quaternion
 from wmr_tracking.bag.storage import BagWriter
-from wmr_tracking.convert import yaw_to_quaternion
 from wmr_tracking.launcher import run_graph
 from wmr_tracking.series import TrackingSeries
 

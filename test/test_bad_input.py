@@ -31,6 +31,7 @@ from std_msgs.msg import String
 
 from test.rosgraph import fresh_domain
 from test.test_nodes import MS, WARN, FcmacRig, Harness, params
+from wmr_common.fields import FieldDoc
 from wmr_planner import node as planner_node
 from wmr_planner.node import PlannerNode
 from wmr_sim.node import SimNode
@@ -40,7 +41,6 @@ from wmr_tracking.bag.player import BagPlayer, PlayOptions
 from wmr_tracking.bag.storage import BagReader, BagWriter
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.config import load_yaml
-from wmr_tracking.fields import FieldDoc
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.params import ConfigError, from_parameter_value
 

@@ -26,6 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from test import recorded as rec
 from test.rosgraph import fresh_domain, ros_process
+from wmr_common.convert import time_to_ns
 from wmr_tracking.bag.series import (
     RUN_INFO_TOPIC,
     RunBagError,
@@ -35,7 +36,6 @@ from wmr_tracking.bag.series import (
 )
 from wmr_tracking.bag.storage import BagReadError, BagWriter
 from wmr_tracking.composition import load_scenario, resolve_scenario
-from wmr_tracking.convert import time_to_ns
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.launcher import node_parameters, resolve_executable, ros_args
 from wmr_tracking.ros.qos import STATE_QOS

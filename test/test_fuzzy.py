@@ -24,6 +24,7 @@ from test.fuzzy_oracle import (
     sample_inputs,
     simpful_infer,
 )
+from wmr_common.convert import wrap_angle
 from wmr_fuzzy.compensator import (
     DOMAINS,
     INPUTS,
@@ -33,7 +34,6 @@ from wmr_fuzzy.compensator import (
     posture_error,
 )
 from wmr_tracking.config import config_dir, load_yaml
-from wmr_tracking.convert import wrap_angle
 
 INF = math.inf
 MIRROR = {"PB": "NB", "PM": "NM", "PS": "NS", "ZE": "ZE", "NS": "PS", "NM": "PM", "NB": "PB"}

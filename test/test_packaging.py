@@ -105,7 +105,8 @@ def test_each_installed_executable_answers_help_without_the_venv(name: str) -> N
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.startswith(f"usage: {name} "), done.stdout
     if name in NODES:
-        from wmr_tracking.ros.params import node_configs, parameter_table
+        from wmr_tracking.nodes import node_configs
+        from wmr_tracking.ros.params import parameter_table
 
         # the parameters of the README's tables, every one
         tables = "\n".join(parameter_table(type(c), c) for c in dict(node_configs())[name])

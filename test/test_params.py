@@ -10,9 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from wmr_fcmac.controller import FcmacConfig
-from wmr_tracking.composition import load_scenario
-from wmr_tracking.convert import (
+from wmr_common.convert import (
     quaternion_to_yaw,
     unwrap_towards,
     unwrap_towards_array,
@@ -20,7 +18,9 @@ from wmr_tracking.convert import (
     wrap_angles,
     yaw_to_quaternion,
 )
-from wmr_tracking.fields import FieldDoc, check_ranges, spec
+from wmr_common.fields import FieldDoc, check_ranges, spec
+from wmr_fcmac.controller import FcmacConfig
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.ros.params import (
     ConfigError,
     descriptor,

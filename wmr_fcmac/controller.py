@@ -34,9 +34,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_continuous_lyapunov
 
+from wmr_common import checks
+from wmr_common.fields import check_ranges, spec
 from wmr_sim.dynamics import RobotModel, left_wheel_rate
-from wmr_tracking import checks
-from wmr_tracking.fields import check_ranges, spec
 
 ROBUST_TERMS = ("none", "sgn", "sat")
 FCMAC_INPUTS = ("measured", "reference")

@@ -27,7 +27,6 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -39,6 +38,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from wmr_common.convert import unwrap_towards
 from wmr_fcmac.controller import (
     Fcmac,
     FcmacConfig,
@@ -48,11 +48,11 @@ from wmr_fcmac.controller import (
     StepInfo,
     weight_norms,
 )
+from wmr_fcmac.options import FcmacNodeOptions
 from wmr_sim.dynamics import RobotModel
-from wmr_tracking.convert import unwrap_towards
-from wmr_tracking.fields import check_ranges, spec
+from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.ros.reference import PlanHolder
@@ -67,30 +67,6 @@ INPUT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 # one period per answer there delayed fig9_a's convergence by 4 s with 20 % of the states
 # skipped, and lost it with 40 %); a longer gap (a stalled graph) counts as this much [s].
 MAX_STEP_S = 0.1
-
-
-@dataclass(frozen=True)
-class FcmacNodeOptions:
-    """Options of fcmac_node (config/nodes.yaml, section fcmac_node)."""
-
-    use_stamped: bool = spec("cmd_vel is TwistStamped (false: Twist)", read_only=True)
-    left_joint: str = spec("joint whose position and velocity are φ1, φ̇1", read_only=True)
-    right_joint: str = spec(
-        "the right wheel's joint, named in wheel_torques_stamped", read_only=True
-    )
-    odom_timeout: float = spec(
-        "wall time without odometry before zero torque", "s", low=1e-3, high=3600.0
-    )
-    diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
-
-    def __post_init__(self) -> None:
-        check_ranges(self)
-        if not isinstance(self.use_stamped, bool):
-            raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
-        for name in ("left_joint", "right_joint"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value:
-                raise ValueError(f"{name} must be a non-empty string, got {value!r}")
 
 
 class FcmacNode(Node):

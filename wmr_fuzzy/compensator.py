@@ -23,9 +23,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_tracking import checks
-from wmr_tracking.convert import wrap_angle
-from wmr_tracking.fields import check_ranges, spec
+from wmr_common import checks
+from wmr_common.convert import wrap_angle
+from wmr_common.fields import check_ranges, spec
 
 INPUTS = ("de", "vartheta_e", "theta_e")
 """Input variables: distance [m], path angle [rad], heading error [rad]."""

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -25,25 +24,13 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
-from wmr_tracking.fields import check_ranges, spec
+from wmr_fuzzy.options import FuzzyNodeOptions
+from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.ros.reference import PlanHolder
-
-
-@dataclass(frozen=True)
-class FuzzyNodeOptions:
-    """Options of fuzzy_node (config/nodes.yaml, section fuzzy_node)."""
-
-    use_stamped: bool = spec("publish TwistStamped (false: Twist)", read_only=True)
-    diagnostics_every: int = spec("publish diagnostics every N steps", low=1, high=1_000_000)
-
-    def __post_init__(self) -> None:
-        check_ranges(self)
-        if not isinstance(self.use_stamped, bool):
-            raise ValueError(f"use_stamped must be true or false, got {self.use_stamped!r}")
 
 
 class FuzzyNode(Node):

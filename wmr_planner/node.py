@@ -10,33 +10,20 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from nav_msgs.msg import Path
 from rclpy.context import Context
 from rclpy.node import Node
 
+from wmr_common.convert import s_to_ns
+from wmr_planner.options import PlannerNodeOptions
 from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
-from wmr_tracking.convert import s_to_ns
-from wmr_tracking.fields import check_ranges, spec
+from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import PLAN_QOS
-
-
-@dataclass(frozen=True)
-class PlannerNodeOptions:
-    """Options of planner_node (config/nodes.yaml, section planner_node)."""
-
-    frame_id: str = spec("frame of the published Path")
-    start_time: float = spec("ROS time of the plan's first pose", "s", low=0.0, high=1e9)
-
-    def __post_init__(self) -> None:
-        check_ranges(self)
-        if not isinstance(self.frame_id, str) or not self.frame_id:
-            raise ValueError(f"frame_id must be a non-empty string, got {self.frame_id!r}")
 
 
 class PlannerNode(Node):

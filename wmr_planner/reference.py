@@ -22,9 +22,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline, make_interp_spline
 
+from wmr_common.convert import quaternion_to_yaw, s_to_ns, time_to_ns, yaw_roundtrip
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.timing import TrajectorySample, plan, sample
-from wmr_tracking.convert import quaternion_to_yaw, s_to_ns, time_to_ns, yaw_roundtrip
 
 MIN_SAMPLES = 6
 """A quintic interpolant needs at least six samples."""

@@ -58,9 +58,9 @@ from scipy.interpolate import BSpline
 from scipy.linalg import null_space
 from scipy.optimize import minimize, minimize_scalar
 
-from wmr_tracking import checks
-from wmr_tracking.convert import unwrap_towards_array
-from wmr_tracking.fields import check_ranges, spec
+from wmr_common import checks
+from wmr_common.convert import unwrap_towards_array
+from wmr_common.fields import check_ranges, spec
 
 FloatArray = npt.NDArray[np.float64]
 

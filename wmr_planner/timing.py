@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from wmr_common import checks
 from wmr_planner.spline import PlannerConfig, SplinePath, plan_path
-from wmr_tracking import checks
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -21,10 +21,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_lsq_spline
 
+from wmr_common.convert import s_to_ns, yaw_roundtrip
 from wmr_planner.reference import MIN_SAMPLES, PublishedPlan
 from wmr_planner.spline import PlannerConfig, SplinePath
 from wmr_planner.timing import sample, time_parametrize
-from wmr_tracking.convert import s_to_ns, yaw_roundtrip
 
 SPAN_LENGTH = 0.5
 """Target knot spacing of the fitted B-spline [m]: it sets how much a polyline is smoothed."""

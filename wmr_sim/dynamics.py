@@ -25,8 +25,8 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_tracking import checks
-from wmr_tracking.fields import check_ranges, spec
+from wmr_common import checks
+from wmr_common.fields import check_ranges, spec
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
@@ -49,76 +48,13 @@ from wmr_sim.dynamics import (
     SimConfig,
     acceleration_offset,
 )
+from wmr_sim.options import SimNodeOptions
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
-from wmr_tracking import checks
-from wmr_tracking.fields import check_ranges, spec
+from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.node_main import declared_scenario, node_options, run_nodes
+from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import STATE_QOS
-
-MODES = ("lockstep", "realtime")
-LOCKSTEP_INPUTS = ("stamped", "plain")
-
-
-@dataclass(frozen=True)
-class SimNodeOptions:
-    """Options of sim_node (config/nodes.yaml, section sim_node)."""
-
-    mode: str = spec("lockstep or realtime", read_only=True)
-    lockstep_input: str = spec(
-        "lockstep answers: stamped (wheel_torques_stamped, matched by stamp) or plain "
-        "(wheel_torques, taken as the answer to the last state)",
-        read_only=True,
-    )
-    t_end: float = spec("stop stepping at this sim time; 0: never", "s", low=0.0, high=1e9)
-    torque_timeout: float = spec(
-        "realtime: wall time without an answer within max_lag before stepping with zero torque",
-        "s",
-        low=1e-3,
-        high=3600.0,
-    )
-    max_lag: float = spec(
-        "realtime: the oldest answer applied, in sim time behind the state; older: the tick waits",
-        "s",
-        low=0.0,
-        high=10.0,
-    )
-    answer_timeout: float = spec(
-        "lockstep: wall time without an answer before stepping with zero torque",
-        "s",
-        low=1e-3,
-        high=3600.0,
-    )
-    wait_for_subscribers: tuple[float, float] = spec(
-        "publish the first state only when odom and joint_states have at least "
-        "this many subscribers, (odom, joint_states) (the launcher counts its observer too)"
-    )
-    startup_retry: float = spec(
-        "wall time between re-publications of the first state", "s", low=1e-3, high=60.0
-    )
-    clock_period: float = spec(
-        "sim time between /clock messages (0, or less than a step: every step)",
-        "s",
-        low=0.0,
-        high=3600.0,
-    )
-    frame_id: str = spec("odometry frame", read_only=True)
-    child_frame_id: str = spec("body frame", read_only=True)
-    left_joint: str = spec("name of the left wheel joint", read_only=True)
-    right_joint: str = spec("name of the right wheel joint", read_only=True)
-
-    def __post_init__(self) -> None:
-        check_ranges(self)
-        checks.one_of("mode", self.mode, MODES)
-        checks.one_of("lockstep_input", self.lockstep_input, LOCKSTEP_INPUTS)
-        wait = checks.vector("wait_for_subscribers", self.wait_for_subscribers, 2)
-        if any(n < 0 or n != int(n) for n in wait):
-            raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")
-        object.__setattr__(self, "wait_for_subscribers", wait)
-        for name in ("frame_id", "child_frame_id", "left_joint", "right_joint"):
-            if not isinstance(getattr(self, name), str) or not getattr(self, name):
-                raise ValueError(f"{name} must be a non-empty string, got {getattr(self, name)!r}")
 
 
 class SimNode(Node):

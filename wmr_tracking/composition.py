@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from wmr_common import checks
 from wmr_fcmac.controller import FcmacConfig
 from wmr_fuzzy.compensator import FuzzyConfig
 from wmr_planner.spline import PlannerConfig
 from wmr_sim.dynamics import RobotConfig, SimConfig
-from wmr_tracking import checks
 from wmr_tracking.config import config_dir, load_component, load_yaml
 
 if TYPE_CHECKING:

@@ -36,12 +36,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from wmr_tracking import signals
+from wmr_tracking import nodes, signals
 from wmr_tracking.composition import load_scenario, resolve_scenario
 from wmr_tracking.metrics import format_table, run_results
 from wmr_tracking.scenario import check_output, positive_seconds
 
-NODES = ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+NODES = nodes.NAMES
 # The nodes' executor in realtime mode, as in lockstep: measured (README, Speed), it drops
 # no callback (tools/executor_gaps.py) and answers the sim sooner than the
 # SingleThreadedExecutor (bench/bench_realtime.py: 82 % of the answers in time at 200 Hz
@@ -523,23 +523,12 @@ def compose(
     """The four nodes in this process, with the parameters the launcher would pass."""
     from rclpy.parameter import Parameter
 
-    from wmr_fcmac.node import FcmacNode
-    from wmr_fuzzy.node import FuzzyNode
-    from wmr_planner.node import PlannerNode
-    from wmr_sim.node import SimNode
-
-    factories = {
-        "planner_node": PlannerNode,
-        "fuzzy_node": FuzzyNode,
-        "fcmac_node": FcmacNode,
-        "sim_node": SimNode,
-    }
-    nodes = []
-    for name in NODES:
-        params = node_parameters(name, scenario_path, t_end, mode, recording)
+    composed = []
+    for spec in nodes.NODES:
+        params = node_parameters(spec.name, scenario_path, t_end, mode, recording)
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        nodes.append(factories[name](context, parameter_overrides=overrides))
-    return nodes
+        composed.append(spec.load_class()(context, parameter_overrides=overrides))
+    return composed
 
 
 def _bad_arguments(args: argparse.Namespace) -> str | None:

@@ -26,10 +26,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from wmr_common.convert import wrap_angles
 from wmr_fuzzy.compensator import DOMAINS, INPUTS, OUTPUTS, FuzzyConfig, membership
 from wmr_planner.spline import SplinePath, plan_path
 from wmr_sim.dynamics import wheel_centres
-from wmr_tracking.convert import wrap_angles
 from wmr_tracking.headless import RunLog
 from wmr_tracking.metrics import CONVERGED_M, time_to_converge
 from wmr_tracking.series import TrackingSeries

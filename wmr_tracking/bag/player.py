@@ -20,6 +20,7 @@ from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from wmr_common.convert import NS_PER_S, ns_to_sec_nanosec
 from wmr_tracking.bag.qos import adapt_offer_to_recorded_offers
 from wmr_tracking.bag.ros_common import (
     UnknownTypeError,
@@ -30,7 +31,6 @@ from wmr_tracking.bag.ros_common import (
     to_rclpy_qos,
 )
 from wmr_tracking.bag.storage import BagReader
-from wmr_tracking.convert import NS_PER_S, ns_to_sec_nanosec
 
 _MAX_SLEEP_S = 0.05
 CLOCK_TOPIC = "/clock"

@@ -27,7 +27,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-from wmr_tracking.convert import NS_PER_S, ns_to_sec_nanosec
+from wmr_common.convert import NS_PER_S, ns_to_sec_nanosec
 
 INFINITE_NS = 2**63 - 1
 """``RMW_DURATION_INFINITE`` [ns]."""

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
-from wmr_tracking.convert import NS_PER_S, ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
+from wmr_common.convert import NS_PER_S, ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
 
 _CDR_LE = b"\x00\x01\x00\x00"  # encapsulation: plain CDR, little-endian
 _STAMP = struct.Struct("<iI")

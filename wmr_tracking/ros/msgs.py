@@ -16,9 +16,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from wmr_common.convert import ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
+from wmr_common.convert import time_to_ns as time_to_ns
 from wmr_planner.reference import PublishedPlan, plan_from_poses
-from wmr_tracking.convert import ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
-from wmr_tracking.convert import time_to_ns as time_to_ns
 
 
 def ns_to_time(ns: int) -> Time:

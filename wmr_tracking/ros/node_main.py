@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -20,11 +20,9 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
 from wmr_tracking.composition import Scenario, load_scenario
-from wmr_tracking.config import build, config_dir, load_yaml
+from wmr_tracking.config import load_yaml
 from wmr_tracking.ros.params import ConfigError
 from wmr_tracking.signals import stop_on_signals
-
-T = TypeVar("T")
 
 EXECUTORS = ("events", "single")
 
@@ -41,15 +39,6 @@ def make_executor(kind: str, context: Context) -> Any:
 
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
-
-
-def node_options(cls: type[T], section: str) -> T:
-    """A node's options from its section of ``config/nodes.yaml``."""
-    path = config_dir() / "nodes.yaml"
-    data = load_yaml(path)
-    if section not in data:
-        raise ValueError(f"{path}: no section {section!r}")
-    return build(cls, data[section], f"{path} [{section}]")
 
 
 def declared_scenario(node: Node) -> Scenario:

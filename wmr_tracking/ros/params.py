@@ -10,7 +10,7 @@ a config file. The descriptor's range, from the same FieldDoc, is what
 ``ConfigError`` naming the parameter; a bad value at run time is rejected with the
 reason.
 
-``python -m wmr_tracking.ros.params`` prints the README's parameter tables.
+``tools/param_tables.py`` prints the README's parameter tables.
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from wmr_tracking.fields import FieldDoc, field_doc
+from wmr_common.fields import FieldDoc, field_doc
+from wmr_tracking.nodes import node_configs
 
 C = TypeVar("C")
 
@@ -245,24 +246,6 @@ def parameter_table(cls: type, defaults: Any) -> str:
     return "\n".join(rows)
 
 
-def node_configs() -> list[tuple[str, list[Any]]]:
-    """Each node's name and the default configs whose fields are its parameters."""
-    from wmr_fcmac.node import FcmacNodeOptions
-    from wmr_fuzzy.node import FuzzyNodeOptions
-    from wmr_planner.node import PlannerNodeOptions
-    from wmr_sim.node import SimNodeOptions
-    from wmr_tracking.composition import load_scenario
-    from wmr_tracking.ros.node_main import node_options
-
-    scenario = load_scenario(None)
-    return [
-        ("planner_node", [scenario.planner, node_options(PlannerNodeOptions, "planner_node")]),
-        ("fuzzy_node", [scenario.fuzzy, node_options(FuzzyNodeOptions, "fuzzy_node")]),
-        ("fcmac_node", [scenario.fcmac, node_options(FcmacNodeOptions, "fcmac_node")]),
-        ("sim_node", [scenario.sim, node_options(SimNodeOptions, "sim_node")]),
-    ]
-
-
 def help_requested(argv: Sequence[str] | None) -> bool:
     """Whether ``-h`` or ``--help`` comes before any ``--ros-args`` (``argv`` None: sys.argv)."""
     args = list(argv) if argv is not None else sys.argv[1:]
@@ -300,17 +283,3 @@ def node_help(name: str, summary: str | None = None) -> str:
                 head.append("read-only")
             lines += ["  ".join(head), f"      {doc.doc}"]
     return "\n".join(lines)
-
-
-def main() -> None:
-    """Print every node's parameters as Markdown (the README's tables)."""
-    for name, configs in node_configs():
-        print(f"#### {name}\n")
-        print("Every node also has `scenario` (read-only; a file or a name in config/scenarios).\n")
-        for cfg in configs:
-            print(parameter_table(type(cfg), cfg))
-            print()
-
-
-if __name__ == "__main__":
-    main()

@@ -2,7 +2,7 @@
 
 The metadata lives on the dataclass field, so a config's meaning is written once. The
 ROS layer turns it into ``ParameterDescriptor``s; the README's parameter tables are
-printed from it (``python -m wmr_tracking.ros.params``); every config's ``__post_init__``
+printed from it (``tools/param_tables.py``); every config's ``__post_init__``
 enforces its ranges with :func:`check_ranges`, so a config file, the headless runner and
 a node parameter accept and refuse the same values. Pure Python.
 """
@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from wmr_tracking import checks
+from wmr_common import checks
 
 
 @dataclass(frozen=True)
