@@ -65,4 +65,4 @@ lock:
 	  /tmp/wmr-lock-venv/bin/python tools/freeze.py; } > requirements.lock
 
 clean:
-	rm -rf $(VENV) build *.egg-info .mypy_cache .pytest_cache .ruff_cache results
+	rm -rf $(VENV) build *.egg-info .mypy_cache .pytest_cache .ruff_cache .import_linter_cache results
