@@ -1,0 +1,71 @@
+"""The layers: the registry of nodes matches the nodes, and the cores run without rclpy.
+
+``make lint`` checks the import contracts statically (import-linter, pyproject.toml);
+here the registry is checked against the node modules and scripts, and a fresh
+interpreter imports every module below the ROS glue without loading rclpy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from wmr_tracking.composition import Scenario
+from wmr_tracking.launcher import NODES as LAUNCHED
+from wmr_tracking.nodes import NAMES, NODES, node_configs
+
+ROOT = Path(__file__).resolve().parents[1]
+PURE = (
+    "wmr_common.checks", "wmr_common.convert", "wmr_common.fields",
+    "wmr_planner.spline", "wmr_planner.timing", "wmr_planner.reference", "wmr_planner.untimed",
+    "wmr_planner.options", "wmr_fuzzy.compensator", "wmr_fuzzy.options",
+    "wmr_fcmac.controller", "wmr_fcmac.options",
+    "wmr_sim.dynamics", "wmr_sim.realtime", "wmr_sim.options",
+    "wmr_tracking.nodes", "wmr_tracking.composition", "wmr_tracking.headless",
+    "wmr_tracking.metrics", "wmr_tracking.scenario",
+)  # fmt: skip
+
+
+def test_the_registry_names_each_node_its_script_class_and_options() -> None:
+    assert NAMES == LAUNCHED == ("planner_node", "fuzzy_node", "fcmac_node", "sim_node")
+    scenario_fields = {f.name for f in dataclasses.fields(Scenario)}
+    for spec in NODES:
+        script = (ROOT / "scripts" / spec.name).read_text()
+        assert re.search(rf'run_entry_point\("{re.escape(spec.module)}"\)', script), spec.name
+        module = importlib.import_module(spec.module)
+        assert callable(module.main)
+        cls = spec.load_class()
+        assert cls.__module__ == spec.module
+        # the node builds its options from the class the registry names, in the node's module
+        assert getattr(module, spec.options.__name__) is spec.options
+        assert spec.options.__module__ == spec.module.rsplit(".", 1)[0] + ".options"
+        assert spec.component in scenario_fields
+
+
+def test_node_configs_are_each_nodes_core_config_and_options() -> None:
+    configs = dict(node_configs())
+    assert list(configs) == list(NAMES)
+    for spec in NODES:
+        core, options = configs[spec.name]
+        assert type(options) is spec.options
+        assert type(core).__name__.lower().startswith(spec.component)
+
+
+def test_the_cores_the_registry_and_the_headless_runner_load_no_rclpy() -> None:
+    code = (
+        "import importlib, sys\n"
+        f"for name in {PURE!r}:\n"
+        "    importlib.import_module(name)\n"
+        "loaded = sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('rclpy', 'rosbags', 'matplotlib'))\n"
+        "print(loaded)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "[]\n"
