@@ -16,7 +16,9 @@ The rules (the README's ```sh blocks are the source, so the two cannot drift apa
   every ``--t-end S`` becomes ``--t-end 0.3``, a launcher or ``scenario`` command without
   one gets ``--t-end 0.3``, and sim_node's ``t_end:=S`` becomes ``t_end:=1.0``.
 - **Long-running commands**: a line that says "until Ctrl-C" runs in the background (a
-  terminal of its own) while the block's next lines run. At the end of its block it gets
+  terminal of its own) while the block's next lines run; the next line starts once it has
+  printed its first line (at most 10 s), as a user waits in each terminal. At the end of
+  its block it gets
   SIGINT, sent to its process group as Ctrl-C does, and must exit 0. Before that the
   test lets it run for 3 s or, in a block that starts sim_node, until the sim logs that
   it reached t_end.
@@ -45,6 +47,8 @@ SIM_T_END = "1.0"
 LONG_RUNNING = "until Ctrl-C"
 LINGER_S = 3.0
 SIM_REACHED = "reached t_end"
+STARTED_S = 10.0
+"""How long a background command may take to print its first line [s]."""
 COMMAND_TIMEOUT_S = 300.0
 
 
@@ -131,6 +135,20 @@ def interrupt(proc: RosProcess, timeout: float = 20.0) -> int | None:
         return None
 
 
+def wait_until_it_speaks(proc: RosProcess, timeout: float = STARTED_S) -> None:
+    """Wait for a background command's first output line, as a user waits in its terminal.
+
+    The README starts the graph by hand in one terminal each, in order; started all at
+    once, the sim can finish a short run before the recorder's next discovery poll has
+    seen the planner's and the compensator's topics.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.popen.poll() is None:
+        if proc.output().strip():
+            return
+        time.sleep(0.05)
+
+
 def run_commands(commands: list[Command], cwd: Path, env: dict[str, str]) -> None:
     """Run ``commands`` by the module's rules; fails on the first that does not exit 0."""
     background: list[tuple[Command, RosProcess]] = []
@@ -164,7 +182,9 @@ def run_commands(commands: list[Command], cwd: Path, env: dict[str, str]) -> Non
                 stop_block()
                 block = cmd.block
             if cmd.background:
-                background.append((cmd, RosProcess(["bash", "-c", cmd.run], env, cwd)))
+                proc = RosProcess(["bash", "-c", cmd.run], env, cwd)
+                background.append((cmd, proc))
+                wait_until_it_speaks(proc)
                 continue
             done = subprocess.run(
                 ["bash", "-c", cmd.run], cwd=cwd, env=env, stdin=subprocess.DEVNULL,
