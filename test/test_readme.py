@@ -17,8 +17,9 @@ The rules (the README's ```sh blocks are the source, so the two cannot drift apa
   one gets ``--t-end 0.3``, and sim_node's ``t_end:=S`` becomes ``t_end:=1.0``.
 - **Long-running commands**: a line that says "until Ctrl-C" runs in the background (a
   terminal of its own) while the block's next lines run; the next line starts once it has
-  printed its first line (at most 10 s), as a user waits in each terminal. At the end of
-  its block it gets
+  printed its first line (at most 10 s), as a user waits in each terminal; where its
+  comment says ``once it prints "A" and "B"``, once it has printed each quoted text (at
+  most 60 s), and the test fails if it does not. At the end of its block it gets
   SIGINT, sent to its process group as Ctrl-C does, and must exit 0. Before that the
   test lets it run for 3 s or, in a block that starts sim_node, until the sim logs that
   it reached t_end.
@@ -49,6 +50,9 @@ LINGER_S = 3.0
 SIM_REACHED = "reached t_end"
 STARTED_S = 10.0
 """How long a background command may take to print its first line [s]."""
+PRINTS_S = 60.0
+"""How long a background command may take to print what its comment says to wait for [s]."""
+ONCE_IT_PRINTS = "once it prints"
 COMMAND_TIMEOUT_S = 300.0
 
 
@@ -59,6 +63,12 @@ class Command:
     block: int
     written: str
     run: str
+
+    @property
+    def awaited(self) -> list[str]:
+        """The texts the README says to wait for before the next line, in its comment."""
+        _, found, rest = self.written.partition(ONCE_IT_PRINTS)
+        return re.findall(r'"([^"]+)"', rest) if found else []
 
     @property
     def background(self) -> bool:
@@ -185,6 +195,10 @@ def run_commands(commands: list[Command], cwd: Path, env: dict[str, str]) -> Non
                 proc = RosProcess(["bash", "-c", cmd.run], env, cwd)
                 background.append((cmd, proc))
                 wait_until_it_speaks(proc)
+                for text in cmd.awaited:
+                    assert proc.wait_for_output(text, PRINTS_S), (
+                        f"no {text!r} within {PRINTS_S} s: {cmd.run}\n{proc.output()[-3000:]}"
+                    )
                 continue
             done = subprocess.run(
                 ["bash", "-c", cmd.run], cwd=cwd, env=env, stdin=subprocess.DEVNULL,
@@ -217,6 +231,12 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
         "sim_node --ros-args -p t_end:=1.0 -p m:=l"
     )
     assert [c.background for c in commands].count(True) >= 6
+    recorder = next(c for c in commands if "bag_record -a -o runs/by_hand" in c.written)
+    assert recorder.awaited == ["recording /cmd_vel", "recording /wheel_torques"]
+    assert Command(0, 'x  # until Ctrl-C; start y once it prints "a b" and "c"', "").awaited == [
+        "a b",
+        "c",
+    ]
 
 
 def test_every_readme_command_runs_as_written_without_the_venv(tmp_path: Path) -> None:
