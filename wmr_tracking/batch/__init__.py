@@ -1,0 +1,366 @@
+"""Many headless runs at once: a compiled per-run loop, streamed metrics, no trajectories.
+
+``run_batch(scenarios)`` returns, for each scenario, what
+``run_metrics(headless.run(scenario))`` returns: the same keys in the same order, every
+float within 1e-9 (the loop repeats the cores' float operations in the same order, so
+in practice the same floats), ``wall_s`` the batch's wall time divided among the runs.
+``supports(scenario)`` says why a scenario cannot run here (None when it can).
+
+How it runs: the reference of each (planner config, control period) is evaluated once
+and shared; each run draws its own d(t) from its own PCG64, 4096 pairs at a time, as
+``DisturbanceStream`` does; ``kernel.advance`` moves every run one chunk of 4096 steps
+on (numba ``prange`` over the runs, on all cores), and the metrics are folded in step by
+step. Memory: the reference columns, one chunk of draws per run (64 KiB) and a few
+hundred bytes of state per run.
+
+Why numba: a prototype of the receptive fields and the RK4 step alone (``fastmath``
+off, load 1.7 on the 2 cores) took 238 ns per run-step as numpy over a batch axis of
+1,000 runs and 82 ns as a numba per-run loop on one core; numpy's own SIMD exp/sin would
+also not give CPython's floats, and the fuzzy inference's data-dependent active sets
+suit a compiled loop. Measured on the whole loop (``bench/bench_sweep.py``, fig9_a,
+115,000 steps per run): see the README and the figures below.
+
+    scalar loop (CPython):       ~50,000 run-steps/s on one core
+    batched loop (numba, 2 cores): see bench/bench_sweep.py --runs 1000
+
+The first call compiles the kernel (about 10-20 s); ``cache=True`` keeps the machine
+code in ``__pycache__`` for the next process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wmr_fcmac.controller import Fcmac, FcmacConfig
+from wmr_fuzzy.compensator import INPUTS, FuzzyCompensator, FuzzyConfig
+from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
+from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
+from wmr_tracking.batch import kernel as K
+from wmr_tracking.composition import Scenario
+from wmr_tracking.metrics import CONVERGED_M, run_results, tracking_metrics
+from wmr_tracking.series import TrackingSeries
+
+__all__ = ["run_batch", "supports"]
+
+CHUNK = DisturbanceStream.CHUNK
+
+KINEMATIC = {"fuzzy": K.KIN_FUZZY, "kanayama": K.KIN_KANAYAMA, "none": K.KIN_NONE}
+DYNAMIC = {"fcmac": K.DYN_FCMAC, "ctc": K.DYN_CTC, "pi": K.DYN_PI}
+
+# The config fields the batched loop reads (or knows to be irrelevant); any other field
+# is an option it does not know, and ``supports`` refuses the scenario.
+KNOWN_FIELDS: dict[str, frozenset[str]] = {
+    "fuzzy": frozenset(
+        {"enabled", "and_operator", "inputs", "outputs", "rules", "controller"}
+        | {"kanayama_gains", "rule_table"}
+    ),
+    "fcmac": frozenset(
+        {"gains", "q", "inputs", "means_s1", "means_s2", "widths_s1", "widths_s2"}
+        | {"adapt_f", "gamma_f", "sigma_f", "adapt_g", "gamma_g", "sigma_g", "g_guard"}
+        | {"robust", "gamma_e", "sigma_e", "sat_boundary", "initial_weight", "initial_E"}
+        | {"torque_limit", "controller", "pi_gains"}
+    ),
+    "sim": frozenset(
+        {"control_rate", "substeps", "initial_pose", "delta_f", "disturbance_amplitude"}
+        | {"disturbance_seed"}
+    ),
+    "robot": frozenset(f.name for f in dataclasses.fields(RobotConfig)),
+}
+_CONFIG_TYPES: dict[str, type] = {
+    "fuzzy": FuzzyConfig,
+    "fcmac": FcmacConfig,
+    "sim": SimConfig,
+    "robot": RobotConfig,
+}
+
+# CPython's sum() of floats is compensated (Neumaier) from 3.12 on.
+_COMPENSATED_SUM = sys.version_info >= (3, 12)
+
+
+def kinematic_controller(scenario: Scenario) -> str:
+    """The kinematic controller's name (``fuzzy.controller``; "fuzzy" before that field)."""
+    return str(getattr(scenario.fuzzy, "controller", "fuzzy"))
+
+
+def dynamic_controller(scenario: Scenario) -> str:
+    """The dynamic controller's name (``fcmac.controller``; "fcmac" before that field)."""
+    return str(getattr(scenario.fcmac, "controller", "fcmac"))
+
+
+def supports(scenario: Scenario) -> str | None:
+    """None if ``run_batch`` can run ``scenario``, else the reason it cannot."""
+    for name, cls in _CONFIG_TYPES.items():
+        unknown = sorted({f.name for f in dataclasses.fields(cls)} - KNOWN_FIELDS[name])
+        if unknown:
+            return f"{name}.{unknown[0]}: an option the batched loop does not know"
+    if scenario.fcmac.adapt_g:
+        return "fcmac.adapt_g true: the batched loop has no Ĝ adaptation (eq. 34)"
+    kin = kinematic_controller(scenario)
+    if kin not in KINEMATIC:
+        return f"fuzzy.controller {kin!r}: unknown to the batched loop; known: {list(KINEMATIC)}"
+    dyn = dynamic_controller(scenario)
+    if dyn not in DYNAMIC:
+        return f"fcmac.controller {dyn!r}: unknown to the batched loop; known: {list(DYNAMIC)}"
+    return None
+
+
+def _fuzzy_bank(
+    configs: list[FuzzyConfig],
+) -> tuple[NDArray[Any], ...]:
+    """The compiled rule bases (``FuzzyCompensator``'s own tables), padded into arrays."""
+    comps = [FuzzyCompensator(c) for c in configs]
+    n = len(comps)
+    max_b = max(len(v.breaks) for c in comps for v in c._vars)
+    max_s = max(len(v.points) for c in comps for v in c._vars)
+    product = np.array([int(c._product) for c in comps], dtype=np.int64)
+    nb = np.zeros((n, 3), dtype=np.int64)
+    breaks = np.zeros((n, 3, max_b))
+    nsets = np.zeros((n, 3), dtype=np.int64)
+    points = np.zeros((n, 3, max_s, 4))
+    pcount = np.zeros((n, 3, max_b + 1), dtype=np.int64)
+    pidx = np.zeros((n, 3, max_b + 1, max_s), dtype=np.int64)
+    pslope = np.zeros((n, 3, max_b + 1, max_s))
+    pint = np.zeros((n, 3, max_b + 1, max_s))
+    table = np.zeros((n, max_s, max_s, max_s, 2))
+    for f, comp in enumerate(comps):
+        for v, var in enumerate(comp._vars):
+            nb[f, v] = len(var.breaks)
+            breaks[f, v, : len(var.breaks)] = var.breaks
+            nsets[f, v] = len(var.points)
+            for s, pts in enumerate(var.points):
+                points[f, v, s] = pts if len(pts) == 4 else (pts[0], pts[1], pts[1], pts[2])
+            for i, pieces in enumerate(var.pieces):
+                pcount[f, v, i] = len(pieces)
+                for q, (index, slope, intercept) in enumerate(pieces):
+                    pidx[f, v, i, q] = index
+                    pslope[f, v, i, q] = slope
+                    pint[f, v, i, q] = intercept
+        for i, rows in enumerate(comp._table):
+            for j, row in enumerate(rows):
+                for k, cell in enumerate(row):
+                    table[f, i, j, k] = cell
+    assert len(INPUTS) == 3  # de, vartheta_e, theta_e: the kernel's variables 0, 1, 2
+    return product, nb, breaks, nsets, points, pcount, pidx, pslope, pint, table
+
+
+def _reference(plan: PublishedPlan, period_ns: int, steps: int) -> NDArray[np.float64]:
+    """The RefPoint columns at t_0..t_{steps-1}, then sin θ_d and cos θ_d (for the metrics)."""
+    t = (np.arange(steps + 1, dtype=np.int64) * period_ns) / 1e9
+    ref = plan.reference().evaluate(t[:-1])
+    cols = [getattr(ref, name) for name in RefPoint._fields]
+    cols += [np.sin(ref.theta), np.cos(ref.theta)]
+    return np.ascontiguousarray(np.column_stack(cols))
+
+
+def _layers(config: FcmacConfig) -> list[float]:
+    """The receptive-field constants as ``Fcmac`` computes them: (m, 1/σ²) per block."""
+    out: list[float] = []
+    for m1, m2, w1, w2 in zip(
+        config.means_s1, config.means_s2, config.widths_s1, config.widths_s2, strict=True
+    ):
+        out += (m1[0], 1.0 / w1[0] ** 2, m1[1], 1.0 / w1[1] ** 2)
+        out += (m2[0], 1.0 / w2[0] ** 2, m2[1], 1.0 / w2[1] ** 2)
+    return out
+
+
+def _params(scenario: Scenario, steps: int, period_ns: int) -> list[float]:
+    """The run's row of ``kernel.PARAMS``."""
+    model = RobotModel.from_config(scenario.robot)
+    k = model.coefficients
+    c = Fcmac(scenario.fcmac, model).constants
+    kx, ky, kt = getattr(scenario.fuzzy, "kanayama_gains", (0.0, 0.0, 0.0))
+    kp, ki = getattr(scenario.fcmac, "pi_gains", (0.0, 0.0))
+    sim = scenario.sim
+    t_last = ((steps - 1) * period_ns) / 1e9
+    values = {
+        **k._asdict(),
+        **{name: getattr(c, name) for name in K.PARAMS if hasattr(c, name) and name != "a"},
+        "c_g21": c.g21,
+        "c_g22": c.g22,
+        "c_g41": c.g41,
+        "c_g42": c.g42,
+        "kx": kx,
+        "ky": ky,
+        "kt": kt,
+        "kp": kp,
+        "ki": ki,
+        "dt": period_ns / 1e9,
+        "delta_f1": sim.delta_f[0],
+        "delta_f2": sim.delta_f[1],
+        "amplitude": sim.disturbance_amplitude,
+        "threshold": CONVERGED_M,
+        "half_t": 0.0 + 0.5 * (t_last - 0.0),
+    }
+    # the model's own coefficients for the plant (FCMAC's Ḡ = G, −f̄ are the c_* and nf*)
+    for name in ("a", "b", "g21", "g22", "g41", "g42"):
+        values[name] = getattr(k, name)
+    return [float(values[name]) for name in K.PARAMS]
+
+
+def _identity(scenario: Scenario, steps: int, end_ns: int, wall_s: float) -> dict[str, Any]:
+    """``run_results``' keys and identity values, from a two-sample stand-in series."""
+    z = np.zeros(2)
+    fields = {f.name: z for f in dataclasses.fields(TrackingSeries)}
+    fields.update(name=scenario.name, a=scenario.robot.a, b=scenario.robot.b, t=np.arange(2.0))
+    series = TrackingSeries(**fields)
+    return run_results(scenario, series, steps=steps, end_ns=end_ns, wall_s=wall_s, saturated=0)
+
+
+_TRACKING_KEYS = tuple(
+    tracking_metrics(
+        TrackingSeries(
+            **{
+                **{f.name: np.zeros(2) for f in dataclasses.fields(TrackingSeries)},
+                "name": "keys",
+                "a": 1.0,
+                "b": 1.0,
+                "t": np.arange(2.0),
+            }
+        )
+    )
+)
+
+
+def finish_metrics(acc: NDArray[np.float64], t_at: Callable[[int], float]) -> dict[str, Any]:
+    """``tracking_metrics`` from a streamed ``acc`` row; ``t_at(k)`` is the time of step k [s]."""
+    n = int(acc[K.A_COUNT])
+    last = int(acc[K.A_LAST_ABOVE])
+    if last < 0:
+        t_conv: float | None = t_at(0)
+    elif last == n - 1:
+        t_conv = None
+    else:
+        t_conv = t_at(last + 1)
+    duration = t_at(n - 1) - t_at(0) if n > 1 else 0.0
+    chatter = (acc[K.A_CH1_S] + acc[K.A_CH1_C]) + (acc[K.A_CH2_S] + acc[K.A_CH2_C])
+    half = (acc[K.A_HALF_S] + acc[K.A_HALF_C]) / acc[K.A_HALF_N]
+    v1 = (acc[K.A_V1_S] + acc[K.A_V1_C]) / n
+    v2 = (acc[K.A_V2_S] + acc[K.A_V2_C]) / n
+    out = {
+        "converged": t_conv is not None,
+        "time_to_converge_s": t_conv,
+        "position_error_final_m": float(acc[K.A_ERR_FINAL]),
+        "position_error_rms_m": float(np.sqrt(half)),
+        "position_error_max_m": float(acc[K.A_ERR_MAX]),
+        "lateral_error_max_m": float(acc[K.A_LAT_MAX]) if t_conv is not None else None,
+        "velocity_error_rms": {
+            "dphi1_rad_s": float(np.sqrt(v1)),
+            "dtheta_rad_s": float(np.sqrt(v2)),
+        },
+        "torque_peak_Nm": [float(acc[K.A_PEAK1]), float(acc[K.A_PEAK2])],
+        "torque_chatter_Nm_per_s": float(chatter / duration) if duration > 0 else 0.0,
+        "fhat_final": [float(acc[K.A_FHAT1]), float(acc[K.A_FHAT2])],
+        "E_final": [float(acc[K.A_EF1]), float(acc[K.A_EF2])],
+    }
+    if tuple(out) != _TRACKING_KEYS:
+        raise RuntimeError(
+            f"tracking_metrics has keys {list(_TRACKING_KEYS)}; the batched loop streams "
+            f"{list(out)}: teach wmr_tracking.batch the new ones"
+        )
+    return out
+
+
+def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list[dict[str, Any]]:
+    """Run every scenario to ``t_end`` [s] (default: each one's own end), all at once.
+
+    Returns ``run_metrics(headless.run(s, t_end))`` for each, in order, with ``wall_s``
+    the batch's wall time (set-up included) divided by the number of runs. ``ValueError``
+    for a scenario ``supports`` refuses, naming it and the reason, before any run.
+    """
+    for s in scenarios:
+        reason = supports(s)
+        if reason is not None:
+            raise ValueError(f"scenario {s.name}: {reason}")
+    if not scenarios:
+        return []
+    wall0 = time.perf_counter()
+    n = len(scenarios)
+    plans: dict[str, PublishedPlan] = {}
+    groups: dict[tuple[str, int], int] = {}
+    group_steps: list[int] = []
+    fuzzy_index: dict[str, int] = {}
+    fuzzy_configs: list[FuzzyConfig] = []
+    ip = np.zeros((n, K.N_IP), dtype=np.int64)
+    p = np.zeros((n, K.N_PARAMS))
+    lay = np.zeros((n, K.N_LAYER_PARAMS))
+    state = np.zeros((n, K.N_STATE))
+    acc = np.zeros((n, K.N_ACC))
+    acc[:, K.A_LAST_ABOVE] = -1.0
+    acc[:, K.A_LAT_MAX] = -1.0
+    steps_of: list[int] = []
+    for r, s in enumerate(scenarios):
+        key = repr(s.planner)
+        if key not in plans:
+            plans[key] = published_plan(s.planner)
+        period_ns = s.sim.period_ns
+        steps = s.steps(t_end, plans[key])
+        steps_of.append(steps)
+        g = groups.setdefault((key, period_ns), len(groups))
+        if g == len(group_steps):
+            group_steps.append(steps)
+        group_steps[g] = max(group_steps[g], steps)
+        fkey = repr(s.fuzzy)
+        if fkey not in fuzzy_index:
+            fuzzy_index[fkey] = len(fuzzy_configs)
+            fuzzy_configs.append(s.fuzzy)
+        kin = K.KIN_NONE if not s.fuzzy.enabled else KINEMATIC[kinematic_controller(s)]
+        dyn = DYNAMIC[dynamic_controller(s)]
+        ip[r] = (
+            steps, period_ns, fuzzy_index[fkey], g, kin, dyn,
+            ("none", "sgn", "sat").index(s.fcmac.robust), s.fcmac.inputs == "measured",
+            s.fcmac.adapt_f, s.sim.substeps, s.sim.disturbance_amplitude > 0.0,
+            _COMPENSATED_SUM,
+        )  # fmt: skip
+        p[r] = _params(s, steps, period_ns)
+        lay[r] = _layers(s.fcmac)
+        x0, y0, th0 = s.sim.initial_pose
+        state[r, K.S_X : K.S_TH + 1] = (x0, y0, th0)
+        state[r, K.S_WF1 : K.S_WF2 + 12] = s.fcmac.initial_weight
+        state[r, K.S_E1 : K.S_E2 + 1] = s.fcmac.initial_E
+    ref_list = [
+        _reference(plans[key], period_ns, group_steps[g]) for (key, period_ns), g in groups.items()
+    ]
+    longest = max(group_steps)
+    ref = np.zeros((len(ref_list), longest, ref_list[0].shape[1]))
+    for g, arr in enumerate(ref_list):
+        ref[g, : arr.shape[0]] = arr
+    del ref_list
+    bank = _fuzzy_bank(fuzzy_configs)
+    rngs = [
+        np.random.Generator(np.random.PCG64(s.sim.disturbance_seed))
+        if s.sim.disturbance_amplitude > 0.0
+        else None
+        for s in scenarios
+    ]
+    draws = np.zeros((n, CHUNK, 2))
+    status = np.zeros(n, dtype=np.int64)
+    max_steps = max(steps_of)
+    for k0 in range(0, max_steps, CHUNK):
+        for r, rng in enumerate(rngs):
+            if rng is not None and k0 < steps_of[r]:
+                draws[r] = rng.random((CHUNK, 2))
+        K.advance(k0, k0 + CHUNK, ip, p, lay, *bank, ref, draws, state, acc, status)
+    wall = time.perf_counter() - wall0
+    failed = np.flatnonzero(status)
+    if failed.size:
+        raise ValueError(
+            f"scenario {scenarios[int(failed[0])].name}: fuzzy inputs became non-finite "
+            "(the scalar loop raises too)"
+        )
+    results = []
+    for r, s in enumerate(scenarios):
+        steps = steps_of[r]
+        period_ns = int(ip[r, K.I_PERIOD_NS])
+        row = _identity(s, steps, steps * period_ns, wall / n)
+        metrics = finish_metrics(acc[r], lambda k, period=period_ns: (k * period) / 1e9)
+        row.update(metrics)
+        row["saturated_steps"] = int(acc[r, K.A_SATURATED])
+        results.append(row)
+    return results

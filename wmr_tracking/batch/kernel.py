@@ -1,0 +1,672 @@
+"""The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
+
+Each function repeats, operation for operation, the pure-Python core it names, so that
+the results are the same floats: CPython's ``math.hypot`` (``py_hypot``), ``sum`` of
+floats (``py_sum``), ``wrap_angle``, the fuzzy inference of ``FuzzyCompensator``, the
+FCMAC step of ``Fcmac.step`` (eqs. 13-19, 24, 32-35), the baselines of CONTROLLERS.md and
+the RK4 of ``Integrator.step``. Metrics are streamed (``metrics_update``): no trajectory
+is kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# Per-run integer parameters (``ip`` rows).
+I_STEPS, I_PERIOD_NS, I_FUZZY, I_REF, I_KIN, I_DYN, I_ROBUST = 0, 1, 2, 3, 4, 5, 6
+I_MEASURED, I_ADAPT_F, I_SUBSTEPS, I_DISTURBED, I_COMPENSATED_SUM = 7, 8, 9, 10, 11
+N_IP = 12
+KIN_FUZZY, KIN_KANAYAMA, KIN_NONE = 0, 1, 2
+DYN_FCMAC, DYN_CTC, DYN_PI = 0, 1, 2
+
+PARAMS = (
+    # robot (DynamicsCoefficients)
+    "a", "b", "two_mu_b", "f2_x4x2", "f2_x4x4", "f4_x4x2", "f4_x4x4",
+    "g21", "g22", "g41", "g42",
+    # FCMAC (_StepConstants)
+    "pb11", "pb12", "pb21", "pb22", "l11", "l12", "l21", "l22",
+    "nf2_x4x2", "nf2_x4x4", "nf4_x4x2", "nf4_x4x4",
+    "c_g21", "c_g22", "c_g41", "c_g42", "inv_B",
+    "gf1", "gf2", "sf1", "sf2", "ge1", "ge2", "se1", "se2", "limit",
+    # baselines
+    "kx", "ky", "kt", "kp", "ki",
+    # sim
+    "dt", "delta_f1", "delta_f2", "amplitude",
+    # metrics: the convergence threshold [m], the start of the rms window [s]
+    "threshold", "half_t",
+)  # fmt: skip
+N_PARAMS = len(PARAMS)
+N_LAYER_PARAMS = 24  # 3 layers × ((m, 1/σ², m, 1/σ²) of rate1, then of rate2)
+
+# Per-run state (``state`` rows).
+S_X, S_Y, S_TH, S_P1, S_P2, S_W1, S_W2 = 0, 1, 2, 3, 4, 5, 6
+S_WF1, S_WF2 = 7, 19
+S_E1, S_E2, S_ETA1, S_ETA2, S_STARTED, S_I1, S_I2 = 31, 32, 33, 34, 35, 36, 37
+N_STATE = 38
+
+# Streamed metrics (``acc`` rows); (s, c) pairs are Neumaier sums.
+A_LAST_ABOVE, A_ERR_FINAL, A_ERR_MAX, A_HALF_S, A_HALF_C, A_HALF_N = 0, 1, 2, 3, 4, 5
+A_LAT_MAX, A_V1_S, A_V1_C, A_V2_S, A_V2_C, A_PEAK1, A_PEAK2 = 6, 7, 8, 9, 10, 11, 12
+A_CH1_S, A_CH1_C, A_CH2_S, A_CH2_C, A_TAU1, A_TAU2 = 13, 14, 15, 16, 17, 18
+A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
+N_ACC = 25
+
+_DBL_MIN = 2.2250738585072014e-308
+_TWO_PI = 2.0 * math.pi
+_TINY_TOTAL = 1e-200
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _dl_mul(x: float, y: float) -> tuple[float, float]:
+    """x·y as hi + lo (Dekker, Veltkamp split), as CPython 3.11's ``dl_mul``."""
+    t = x * 134217729.0
+    xh = t - (t - x)
+    xl = x - xh
+    t = y * 134217729.0
+    yh = t - (t - y)
+    yl = y - yh
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    zz = p - z + q + xl * yl
+    return z, zz
+
+
+@njit(cache=True)  # type: ignore[misc]
+def py_hypot(x: float, y: float) -> float:
+    """CPython 3.11's ``math.hypot(x, y)`` (``vector_norm``), not libm's ``hypot``."""
+    x = abs(x)
+    y = abs(y)
+    mx = x if x > y else y
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if mx == 0.0:
+        return mx
+    e = math.frexp(mx)[1]
+    if e < -1023:
+        return _DBL_MIN * py_hypot(x / _DBL_MIN, y / _DBL_MIN)
+    scale = math.ldexp(1.0, -e)
+    csum = 1.0
+    frac1 = 0.0
+    frac2 = 0.0
+    for v in (x, y):
+        v = v * scale
+        ph, pl = _dl_mul(v, v)
+        s = csum + ph
+        frac2 += (csum - s) + ph
+        csum = s
+        frac1 += pl
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    ph, pl = _dl_mul(-h, h)
+    s = csum + ph
+    frac2 += (csum - s) + ph
+    csum = s
+    frac1 += pl
+    v = csum - 1.0 + (frac1 + frac2)
+    h += v / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True)  # type: ignore[misc]
+def py_sum(values: Array, n: int, compensated: bool) -> float:
+    """CPython's ``sum`` of ``values[:n]`` (floats): plain before 3.12, Neumaier from 3.12."""
+    f = 0.0
+    if not compensated:
+        for i in range(n):
+            f += values[i]
+        return f
+    c = 0.0
+    for i in range(n):
+        x = values[i]
+        t = f + x
+        if abs(f) >= abs(x):
+            c += (f - t) + x
+        else:
+            c += (x - t) + f
+        f = t
+    if c != 0.0 and math.isfinite(c):
+        f += c
+    return f
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _neumaier(acc: Array, i: int, x: float) -> None:
+    """Add ``x`` to the compensated sum (acc[i], acc[i + 1])."""
+    f = acc[i]
+    t = f + x
+    if abs(f) >= abs(x):
+        acc[i + 1] += (f - t) + x
+    else:
+        acc[i + 1] += (x - t) + f
+    acc[i] = t
+
+
+@njit(cache=True)  # type: ignore[misc]
+def wrap(angle: float) -> float:
+    """``wmr_common.convert.wrap_angle``: to (−π, π] [rad]."""
+    wrapped = np.fmod(angle + math.pi, _TWO_PI)
+    if wrapped <= 0.0:
+        wrapped += _TWO_PI
+    return wrapped - math.pi
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _clip(value: float, limit: float) -> float:
+    """Python's ``max(-limit, min(limit, value))``."""
+    m = value if value < limit else limit
+    return m if m > -limit else -limit
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _sign(x: float) -> float:
+    """Python's ``(x > 0.0) - (x < 0.0)`` as a float (sgn of eq. 77)."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _membership(pts: Array, x: float) -> float:
+    """``wmr_fuzzy.compensator.membership`` of a trapezoid (a triangle has c = b)."""
+    a, b, c, d = pts[0], pts[1], pts[2], pts[3]
+    if x < a or x > d:
+        return 0.0
+    if x < b:
+        return (x - a) / (b - a)
+    if x <= c:
+        return 1.0
+    return (d - x) / (d - c)
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _active(
+    fz: int,
+    v: int,
+    x: float,
+    nb: IntArray,
+    breaks: Array,
+    nsets: IntArray,
+    points: Array,
+    pcount: IntArray,
+    pidx: IntArray,
+    pslope: Array,
+    pint: Array,
+    idx: IntArray,
+    mu: Array,
+) -> int:
+    """``_Variable.active``: the sets with non-zero membership at ``x``; returns their count."""
+    n_b = nb[fz, v]
+    i = 0
+    while i < n_b and breaks[fz, v, i] <= x:
+        i += 1
+    n = 0
+    if i > 0 and x == breaks[fz, v, i - 1]:
+        for k in range(nsets[fz, v]):
+            m = _membership(points[fz, v, k], x)
+            if m > 0.0:
+                idx[n] = k
+                mu[n] = m
+                n += 1
+        return n
+    for q in range(pcount[fz, v, i]):
+        m = pslope[fz, v, i, q] * x + pint[fz, v, i, q]
+        if m > 0.0:
+            idx[n] = pidx[fz, v, i, q]
+            mu[n] = m
+            n += 1
+    return n
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool) -> None:
+    """``receptive_fields``: the 12 normalized fields Φ (eqs. 14-18) into ``phi``."""
+    for m in range(3):
+        o = 8 * m
+        d = r1 - lay[o]
+        a1 = math.exp(-d * d * lay[o + 1])
+        d = r1 - lay[o + 2]
+        a2 = math.exp(-d * d * lay[o + 3])
+        d = r2 - lay[o + 4]
+        b1 = math.exp(-d * d * lay[o + 5])
+        d = r2 - lay[o + 6]
+        b2 = math.exp(-d * d * lay[o + 7])
+        raw[4 * m] = a1 * b1
+        raw[4 * m + 1] = a1 * b2
+        raw[4 * m + 2] = a2 * b1
+        raw[4 * m + 3] = a2 * b2
+    total = py_sum(raw, 12, comp)
+    if total < _TINY_TOTAL:
+        for m in range(3):
+            o = 8 * m
+            d = r1 - lay[o]
+            a1 = -d * d * lay[o + 1]
+            d = r1 - lay[o + 2]
+            a2 = -d * d * lay[o + 3]
+            d = r2 - lay[o + 4]
+            b1 = -d * d * lay[o + 5]
+            d = r2 - lay[o + 6]
+            b2 = -d * d * lay[o + 7]
+            raw[4 * m] = a1 + b1
+            raw[4 * m + 1] = a1 + b2
+            raw[4 * m + 2] = a2 + b1
+            raw[4 * m + 3] = a2 + b2
+        top = raw[0]
+        for q in range(1, 12):
+            if raw[q] > top:
+                top = raw[q]
+        for q in range(12):
+            raw[q] = math.exp(raw[q] - top)
+        total = py_sum(raw, 12, comp)
+    inv = 1.0 / total
+    for q in range(12):
+        phi[q] = raw[q] * inv
+
+
+@njit(cache=True)  # type: ignore[misc]
+def metrics_update(
+    acc: Array,
+    k: int,
+    t_k: float,
+    err: float,
+    lateral: float,
+    tau1: float,
+    tau2: float,
+    dv1: float,
+    dv2: float,
+    half_t: float,
+    threshold: float,
+) -> None:
+    """Fold control step ``k`` (time ``t_k`` [s]) into the streamed metrics ``acc``.
+
+    ``err`` is the position error [m], ``lateral`` the cross-track error [m], ``dv1`` and
+    ``dv2`` the velocity errors φ̇1_c − φ̇1 and ω_c − θ̇ [rad/s]; steps at ``t_k >= half_t``
+    enter the rms. The lateral maximum restarts whenever the error reaches ``threshold``,
+    so at the end it covers the steps after the last such step.
+    """
+    if err >= threshold:
+        acc[A_LAST_ABOVE] = k
+        acc[A_LAT_MAX] = -1.0
+    else:
+        lat = abs(lateral)
+        if lat > acc[A_LAT_MAX]:
+            acc[A_LAT_MAX] = lat
+    acc[A_ERR_FINAL] = err
+    if k == 0 or err > acc[A_ERR_MAX]:
+        acc[A_ERR_MAX] = err
+    if t_k >= half_t:
+        _neumaier(acc, A_HALF_S, err * err)
+        acc[A_HALF_N] += 1.0
+    _neumaier(acc, A_V1_S, dv1 * dv1)
+    _neumaier(acc, A_V2_S, dv2 * dv2)
+    a1 = abs(tau1)
+    a2 = abs(tau2)
+    if k == 0:
+        acc[A_PEAK1] = a1
+        acc[A_PEAK2] = a2
+    else:
+        if a1 > acc[A_PEAK1]:
+            acc[A_PEAK1] = a1
+        if a2 > acc[A_PEAK2]:
+            acc[A_PEAK2] = a2
+        _neumaier(acc, A_CH1_S, abs(tau1 - acc[A_TAU1]))
+        _neumaier(acc, A_CH2_S, abs(tau2 - acc[A_TAU2]))
+    acc[A_TAU1] = tau1
+    acc[A_TAU2] = tau2
+    acc[A_COUNT] += 1.0
+
+
+@njit(cache=True)  # type: ignore[misc]
+def stream_arrays(
+    t: Array,
+    err: Array,
+    lateral: Array,
+    tau1: Array,
+    tau2: Array,
+    dv1: Array,
+    dv2: Array,
+    threshold: float,
+) -> Array:
+    """``metrics_update`` over whole series (for tests): the ``acc`` row at the end."""
+    acc = np.zeros(N_ACC)
+    acc[A_LAST_ABOVE] = -1.0
+    acc[A_LAT_MAX] = -1.0
+    half_t = t[0] + 0.5 * (t[-1] - t[0])
+    for k in range(t.size):
+        metrics_update(
+            acc, k, t[k], err[k], lateral[k], tau1[k], tau2[k], dv1[k], dv2[k], half_t, threshold
+        )
+    return acc
+
+
+@njit(cache=True)  # type: ignore[misc]
+def _run_chunk(
+    r: int,
+    k0: int,
+    k1: int,
+    ip: IntArray,
+    p: Array,
+    lay: Array,
+    fz_product: IntArray,
+    nb: IntArray,
+    breaks: Array,
+    nsets: IntArray,
+    points: Array,
+    pcount: IntArray,
+    pidx: IntArray,
+    pslope: Array,
+    pint: Array,
+    table: Array,
+    ref: Array,
+    draws: Array,
+    state: Array,
+    acc: Array,
+    status: IntArray,
+) -> None:
+    """Advance run ``r`` over its control steps k0 <= k < min(k1, steps)."""
+    steps = ip[r, I_STEPS]
+    end = k1 if k1 < steps else steps
+    if k0 >= end or status[r] != 0:
+        return
+    period_ns = ip[r, I_PERIOD_NS]
+    fz = ip[r, I_FUZZY]
+    g = ip[r, I_REF]
+    kin = ip[r, I_KIN]
+    dyn = ip[r, I_DYN]
+    robust = ip[r, I_ROBUST]
+    measured = ip[r, I_MEASURED] != 0
+    adapt_f = ip[r, I_ADAPT_F] != 0
+    substeps = ip[r, I_SUBSTEPS]
+    disturbed = ip[r, I_DISTURBED] != 0
+    comp = ip[r, I_COMPENSATED_SUM] != 0
+    product = fz_product[fz] != 0
+    pr = p[r]
+    (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4, g21, g22, g41, g42,
+     pb11, pb12, pb21, pb22, l11, l12, l21, l22,
+     nf2_x4x2, nf2_x4x4, nf4_x4x2, nf4_x4x4, c_g21, c_g22, c_g41, c_g42, inv_B,
+     gf1, gf2, sf1, sf2, ge1, ge2, se1, se2, limit,
+     kx, ky, kt, kp, ki, dt, delta_f1, delta_f2, amplitude,
+     threshold, half_t) = (
+        pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7], pr[8], pr[9], pr[10],
+        pr[11], pr[12], pr[13], pr[14], pr[15], pr[16], pr[17], pr[18],
+        pr[19], pr[20], pr[21], pr[22], pr[23], pr[24], pr[25], pr[26], pr[27],
+        pr[28], pr[29], pr[30], pr[31], pr[32], pr[33], pr[34], pr[35], pr[36],
+        pr[37], pr[38], pr[39], pr[40], pr[41], pr[42], pr[43], pr[44], pr[45],
+        pr[46], pr[47],
+    )  # fmt: skip
+    lay_r = lay[r]
+    st = state[r]
+    ac = acc[r]
+    x, y, th, p1, p2, w1, w2 = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
+    wf1 = st[S_WF1 : S_WF1 + 12].copy()
+    wf2 = st[S_WF2 : S_WF2 + 12].copy()
+    E1, E2, eta1, eta2 = st[S_E1], st[S_E2], st[S_ETA1], st[S_ETA2]
+    started = st[S_STARTED] != 0.0
+    int1, int2 = st[S_I1], st[S_I2]
+    raw = np.empty(12)
+    phi = np.empty(12)
+    prod = np.empty(12)
+    maxs = points.shape[2]
+    i_de = np.empty(maxs, dtype=np.int64)
+    i_vt = np.empty(maxs, dtype=np.int64)
+    i_th = np.empty(maxs, dtype=np.int64)
+    m_de = np.empty(maxs)
+    m_vt = np.empty(maxs)
+    m_th = np.empty(maxs)
+    h = dt / substeps
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    for k in range(k0, end):
+        rk = ref[g, k]
+        x_d, y_d, theta_d, v_d, w_d, dv_d, dw_d, s_d, sin_d, cos_d = (
+            rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9],
+        )  # fmt: skip
+        # metrics of the pose at t_k (the series' x - x_d, y - y_d)
+        mx = x - x_d
+        my = y - y_d
+        err = math.hypot(mx, my)
+        lateral = -sin_d * mx + cos_d * my
+        # posture error, eq. 12
+        ddx = x_d - x
+        ddy = y_d - y
+        cos_t = math.cos(th)
+        sin_t = math.sin(th)
+        x_e = cos_t * ddx + sin_t * ddy
+        y_e = -sin_t * ddx + cos_t * ddy
+        theta_e = wrap(theta_d - th)
+        # kinematic level: u_c
+        if kin == KIN_FUZZY:
+            de = py_hypot(x_e, y_e)
+            vt = math.atan2(y_e, x_e)
+            if not (math.isfinite(de) and math.isfinite(vt) and math.isfinite(theta_e)):
+                status[r] = 1
+                break
+            n_de = _active(fz, 0, de, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_de, m_de)  # noqa: E501
+            n_vt = _active(fz, 1, vt, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_vt, m_vt)  # noqa: E501
+            n_th = _active(fz, 2, theta_e, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_th, m_th)  # noqa: E501
+            num_v = 0.0
+            num_w = 0.0
+            if product:
+                for ia in range(n_de):
+                    mu_i = m_de[ia]
+                    for ja in range(n_vt):
+                        mu_ij = mu_i * m_vt[ja]
+                        for ka in range(n_th):
+                            w = mu_ij * m_th[ka]
+                            cell = table[fz, i_de[ia], i_vt[ja], i_th[ka]]
+                            num_v += w * cell[0]
+                            num_w += w * cell[1]
+                den = py_sum(m_de, n_de, comp) * py_sum(m_vt, n_vt, comp) * py_sum(m_th, n_th, comp)
+            else:
+                den = 0.0
+                for ia in range(n_de):
+                    mu_i = m_de[ia]
+                    for ja in range(n_vt):
+                        mu_j = m_vt[ja]
+                        mu_ij = mu_i if mu_i < mu_j else mu_j
+                        for ka in range(n_th):
+                            mu_k = m_th[ka]
+                            w = mu_ij if mu_ij < mu_k else mu_k
+                            cell = table[fz, i_de[ia], i_vt[ja], i_th[ka]]
+                            num_v += w * cell[0]
+                            num_w += w * cell[1]
+                            den += w
+            if den <= 0.0:
+                ddv = 0.0
+                ddw = 0.0
+            else:
+                ddv = num_v / den
+                ddw = num_w / den
+            v_c = v_d + ddv
+            w_c = w_d + ddw
+        elif kin == KIN_KANAYAMA:
+            v_c = v_d * math.cos(theta_e) + kx * x_e
+            w_c = w_d + v_d * (ky * y_e + kt * math.sin(theta_e))
+        else:
+            v_c = v_d
+            w_c = w_d
+        # dynamic level: torques
+        phi1_d = (s_d - b * theta_d) / a
+        dphi1_d = (v_d - b * w_d) / a
+        ddphi1_d = (dv_d - b * dw_d) / a
+        dphi1_c = (v_c - b * w_c) / a
+        dtheta_c = w_c
+        if not started:
+            eta1 = p1 - phi1_d
+            eta2 = th - theta_d
+        fhat1 = 0.0
+        fhat2 = 0.0
+        if dyn == DYN_PI:
+            e_r1 = dphi1_c - w1
+            e_r2 = (v_c + b * w_c) / a - (w1 + two_mu_b * w2)
+            raw1 = kp * e_r1 + ki * int1
+            raw2 = kp * e_r2 + ki * int2
+            tau1 = _clip(raw1, limit)
+            tau2 = _clip(raw2, limit)
+            saturated = abs(raw1) > limit or abs(raw2) > limit
+            if abs(raw1) <= limit:
+                int1 += dt * e_r1
+            if abs(raw2) <= limit:
+                int2 += dt * e_r2
+            E_info1 = 0.0
+            E_info2 = 0.0
+        else:
+            e1 = phi1_d + eta1 - p1
+            de1 = dphi1_c - w1
+            e2 = theta_d + eta2 - th
+            de2 = dtheta_c - w2
+            epb1 = pb11 * e1 + pb12 * de1
+            epb2 = pb21 * e2 + pb22 * de2
+            ur1 = 0.0
+            ur2 = 0.0
+            if dyn == DYN_FCMAC:
+                if measured:
+                    _fields(w1, w2, lay_r, raw, phi, comp)
+                else:
+                    _fields(dphi1_c, dtheta_c, lay_r, raw, phi, comp)
+                for q in range(12):
+                    prod[q] = phi[q] * wf1[q]
+                fhat1 = py_sum(prod, 12, comp)
+                for q in range(12):
+                    prod[q] = phi[q] * wf2[q]
+                fhat2 = py_sum(prod, 12, comp)
+                if robust == 1:
+                    ur1 = E1 * _sign(epb1)
+                    ur2 = E2 * _sign(epb2)
+                elif robust == 2:
+                    ur1 = E1 * _clip(epb1 * inv_B, 1.0)
+                    ur2 = E2 * _clip(epb2 * inv_B, 1.0)
+            r1 = (
+                w2 * (nf2_x4x2 * w1 + nf2_x4x4 * w2)
+                - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
+            )  # fmt: skip
+            r2 = (
+                w2 * (nf4_x4x2 * w1 + nf4_x4x4 * w2)
+                - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
+            )  # fmt: skip
+            det = c_g21 * c_g42 - c_g22 * c_g41
+            tau1 = (c_g42 * r1 - c_g22 * r2) / det
+            tau2 = (c_g21 * r2 - c_g41 * r1) / det
+            saturated = abs(tau1) > limit or abs(tau2) > limit
+            if saturated:
+                tau1 = _clip(tau1, limit)
+                tau2 = _clip(tau2, limit)
+            if dyn == DYN_FCMAC:
+                if adapt_f:
+                    k1 = -dt * gf1 * epb1
+                    k2 = -dt * gf2 * epb2
+                    d1 = 1.0 - dt * sf1
+                    d2 = 1.0 - dt * sf2
+                    for q in range(12):
+                        wf1[q] = d1 * wf1[q] + k1 * phi[q]
+                        wf2[q] = d2 * wf2[q] + k2 * phi[q]
+                if robust != 0:
+                    E1 += dt * (ge1 * abs(epb1) - se1 * E1)
+                    E2 += dt * (ge2 * abs(epb2) - se2 * E2)
+                E_info1 = E1
+                E_info2 = E2
+            else:
+                E_info1 = 0.0
+                E_info2 = 0.0
+        eta1 += dt * (dphi1_c - dphi1_d)
+        eta2 += dt * (dtheta_c - w_d)
+        started = True
+        # streamed metrics of step k
+        t_k = float(k * period_ns) / 1e9
+        metrics_update(
+            ac, k, t_k, err, lateral, tau1, tau2,
+            (v_c - b * w_c) / a - w1, w_c - w2, half_t, threshold,
+        )  # fmt: skip
+        ac[A_FHAT1] = fhat1
+        ac[A_FHAT2] = fhat2
+        ac[A_EF1] = E_info1
+        ac[A_EF2] = E_info2
+        if saturated:
+            ac[A_SATURATED] += 1.0
+        # plant: RK4 over dt with τ and Δf + d held (Integrator.step)
+        if disturbed:
+            o1 = delta_f1 + amplitude * draws[r, k - k0, 0]
+            o2 = delta_f2 + amplitude * draws[r, k - k0, 1]
+        else:
+            o1 = delta_f1 + 0.0
+            o2 = delta_f2 + 0.0
+        u1 = g21 * tau1 + g22 * tau2 + o1
+        u2 = g41 * tau1 + g42 * tau2 + o2
+        for _ in range(substeps):
+            v = a * w1 + b * w2
+            k1x, k1y = v * math.cos(th), v * math.sin(th)
+            k1t, k1p, k1q = w2, w1, w1 + two_mu_b * w2
+            k1a = w2 * (f2_x4x2 * w1 + f2_x4x4 * w2) + u1
+            k1b = w2 * (f4_x4x2 * w1 + f4_x4x4 * w2) + u2
+            th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
+            v = a * a1 + b * a2
+            k2x, k2y = v * math.cos(th_s), v * math.sin(th_s)
+            k2t, k2p, k2q = a2, a1, a1 + two_mu_b * a2
+            k2a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k2b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+            th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
+            v = a * a1 + b * a2
+            k3x, k3y = v * math.cos(th_s), v * math.sin(th_s)
+            k3t, k3p, k3q = a2, a1, a1 + two_mu_b * a2
+            k3a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k3b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+            th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
+            v = a * a1 + b * a2
+            k4x, k4y = v * math.cos(th_s), v * math.sin(th_s)
+            k4t, k4p, k4q = a2, a1, a1 + two_mu_b * a2
+            k4a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+            k4b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+            x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+            y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
+            th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)
+            p1 += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
+            p2 += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
+            w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
+            w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
+    st[0], st[1], st[2], st[3], st[4], st[5], st[6] = x, y, th, p1, p2, w1, w2
+    st[S_WF1 : S_WF1 + 12] = wf1
+    st[S_WF2 : S_WF2 + 12] = wf2
+    st[S_E1], st[S_E2], st[S_ETA1], st[S_ETA2] = E1, E2, eta1, eta2
+    st[S_STARTED] = 1.0 if started else 0.0
+    st[S_I1], st[S_I2] = int1, int2
+
+
+@njit(parallel=True, cache=True)  # type: ignore[misc]
+def advance(
+    k0: int,
+    k1: int,
+    ip: IntArray,
+    p: Array,
+    lay: Array,
+    fz_product: IntArray,
+    nb: IntArray,
+    breaks: Array,
+    nsets: IntArray,
+    points: Array,
+    pcount: IntArray,
+    pidx: IntArray,
+    pslope: Array,
+    pint: Array,
+    table: Array,
+    ref: Array,
+    draws: Array,
+    state: Array,
+    acc: Array,
+    status: IntArray,
+) -> None:
+    """Advance every run over the control steps k0 <= k < k1 (one disturbance chunk), in parallel."""
+    for r in prange(ip.shape[0]):
+        _run_chunk(
+            r, k0, k1, ip, p, lay, fz_product, nb, breaks, nsets, points, pcount, pidx,
+            pslope, pint, table, ref, draws, state, acc, status,
+        )  # fmt: skip
