@@ -1,0 +1,227 @@
+"""The batched loop: each run's metrics equal the scalar loop's, streamed metrics equal
+``tracking_metrics``, and the scenarios it cannot run are refused with the reason."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from wmr_fcmac.controller import FcmacConfig
+from wmr_fuzzy.compensator import FuzzyConfig
+from wmr_sim.dynamics import left_wheel_rate
+from wmr_tracking import batch
+from wmr_tracking.batch import kernel
+from wmr_tracking.composition import Scenario
+from wmr_tracking.headless import run
+from wmr_tracking.metrics import CONVERGED_M, tracking_metrics
+from wmr_tracking.overrides import flatten, scenario_with
+from wmr_tracking.scenario import run_metrics
+from wmr_tracking.series import TrackingSeries
+
+T_END = 2.0
+TOL = 1e-9
+WALL = ("wall_s", "steps_per_s")
+
+
+def scalar(scenario: Scenario, t_end: float) -> dict[str, Any]:
+    return run_metrics(run(scenario, t_end))
+
+
+def assert_equal_metrics(batched: dict[str, Any], scalar_: dict[str, Any], name: str) -> None:
+    assert list(batched) == list(scalar_), name
+    flat_b, flat_s = flatten(batched), flatten(scalar_)
+    assert list(flat_b) == list(flat_s), name
+    for key, expected in flat_s.items():
+        got = flat_b[key]
+        if key in WALL:
+            assert isinstance(got, float) and got > 0.0
+        elif isinstance(expected, float) and not isinstance(expected, bool):
+            assert isinstance(got, float), (name, key, got)
+            assert abs(got - expected) <= TOL, (name, key, got, expected)
+        else:
+            assert got == expected and type(got) is type(expected), (name, key, got, expected)
+
+
+# Several scenarios in one batch: seeds, initial poses, robust terms, options, rates.
+CASES: dict[str, tuple[str, dict[str, Any]]] = {
+    "fig9_a seed 0": ("fig9_a", {}),
+    "fig9_a seed 3, pose": ("fig9_a", {"sim.disturbance_seed": 3, "sim.initial_pose.0": -9.0}),
+    "fig9_a seed 5, behind": (
+        "fig9_a",
+        {"sim.disturbance_seed": 5, "sim.initial_pose": [-12.0, 1.5, 0.3]},
+    ),
+    "case_V_sgn": ("case_V_sgn", {}),
+    "case_I": ("case_I", {}),
+    "fuzzy off": ("fig9_a", {"fuzzy.enabled": False}),
+    "ctc-equivalent": (
+        "fig9_a",
+        {"fcmac.adapt_f": False, "fcmac.robust": "none", "fcmac.initial_weight": 0.0},
+    ),
+    "min t-norm, reference inputs, 2 substeps": (
+        "fig9_a",
+        {"fuzzy.and_operator": "min", "fcmac.inputs": "reference", "sim.substeps": 2},
+    ),
+    "fig9_a_100hz": ("fig9_a_100hz", {}),
+    "slower plan": ("fig9_a", {"planner.v_max": 0.4}),
+}
+
+
+@pytest.fixture(scope="module")
+def batched_cases() -> dict[str, tuple[Scenario, dict[str, Any]]]:
+    scenarios = {name: scenario_with(base, o) for name, (base, o) in CASES.items()}
+    results = batch.run_batch(list(scenarios.values()), T_END)
+    return {name: (s, r) for (name, s), r in zip(scenarios.items(), results, strict=True)}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_each_run_of_a_mixed_batch_equals_its_scalar_run(
+    name: str, batched_cases: dict[str, tuple[Scenario, dict[str, Any]]]
+) -> None:
+    scenario, result = batched_cases[name]
+    assert_equal_metrics(result, scalar(scenario, T_END), name)
+
+
+def test_runs_of_different_lengths_and_rates_share_a_batch() -> None:
+    long_ = scenario_with("fig9_a", {"t_end": 1.5, "sim.disturbance_seed": 9})
+    short = scenario_with("fig9_a_200hz", {"t_end": 0.7})
+    results = batch.run_batch([long_, short])
+    assert [r["steps"] for r in results] == [1500, 140]
+    assert_equal_metrics(results[0], run_metrics(run(long_)), "long")
+    assert_equal_metrics(results[1], run_metrics(run(short)), "short")
+    total = sum(r["wall_s"] for r in results)
+    assert results[0]["wall_s"] == pytest.approx(total / 2)
+
+
+def _field_names(cls: type) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def controller_pairs() -> list[tuple[str, dict[str, Any]]]:
+    """The kinematic × dynamic pairs the configs accept today (CONTROLLERS.md)."""
+    kinematic: list[tuple[str, dict[str, Any]]] = [
+        ("fuzzy", {}),
+        ("enabled false", {"fuzzy.enabled": False}),
+    ]
+    if "controller" in _field_names(FuzzyConfig):
+        kinematic += [("kanayama", {"fuzzy.controller": "kanayama"})]
+        kinematic += [("none", {"fuzzy.controller": "none"})]
+    dynamic: list[tuple[str, dict[str, Any]]] = [
+        ("fcmac", {}),
+        ("ctc as fcmac", {"fcmac.adapt_f": False, "fcmac.robust": "none"}),
+    ]
+    if "controller" in _field_names(FcmacConfig):
+        dynamic += [("ctc", {"fcmac.controller": "ctc"}), ("pi", {"fcmac.controller": "pi"})]
+    return [(f"{k}+{d}", {**ko, **do}) for k, ko in kinematic for d, do in dynamic]
+
+
+def test_every_controller_pair_equals_the_scalar_loop() -> None:
+    pairs = controller_pairs()
+    scenarios = [scenario_with("fig9_a", {"t_end": 1.0, **o}) for _, o in pairs]
+    for (name, _), s, result in zip(pairs, scenarios, batch.run_batch(scenarios), strict=True):
+        assert_equal_metrics(result, run_metrics(run(s)), name)
+
+
+def test_supported_scenarios_have_no_reason() -> None:
+    for name, (base, o) in CASES.items():
+        assert batch.supports(scenario_with(base, o)) is None, name
+
+
+def test_unsupported_scenarios_say_why(monkeypatch: pytest.MonkeyPatch) -> None:
+    adapt_g = scenario_with("fig9_a", {"fcmac.adapt_g": True})
+    assert batch.supports(adapt_g) == (
+        "fcmac.adapt_g true: the batched loop has no Ĝ adaptation (eq. 34)"
+    )
+    with pytest.raises(ValueError, match=r"scenario fig9_a: fcmac\.adapt_g true"):
+        batch.run_batch([scenario_with("fig9_a", {}), adapt_g], 1.0)
+    odd = scenario_with("fig9_a", {})
+    fuzzy = dataclasses.replace(odd.fuzzy)
+    object.__setattr__(fuzzy, "controller", "lqr")
+    reason = batch.supports(dataclasses.replace(odd, fuzzy=fuzzy))
+    assert reason is not None and reason.startswith("fuzzy.controller 'lqr': unknown")
+    fcmac = dataclasses.replace(odd.fcmac)
+    object.__setattr__(fcmac, "controller", "mpc")
+    reason = batch.supports(dataclasses.replace(odd, fcmac=fcmac))
+    assert reason is not None and reason.startswith("fcmac.controller 'mpc': unknown")
+    known = dict(batch.KNOWN_FIELDS)
+    known["sim"] = known["sim"] - {"substeps"}
+    monkeypatch.setattr(batch, "KNOWN_FIELDS", known)
+    with pytest.raises(ValueError, match=r"sim\.substeps: an option the batched loop does not"):
+        batch.run_batch([odd], 1.0)
+
+
+def test_an_empty_batch_is_empty() -> None:
+    assert batch.run_batch([]) == []
+
+
+def test_cpython_hypot_and_sum_are_reproduced() -> None:
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal(20_000) * 10.0 ** rng.integers(-300, 300, 20_000)
+    y = rng.standard_normal(20_000) * 10.0 ** rng.integers(-3, 3, 20_000)
+    for a, b in zip(x.tolist(), y.tolist(), strict=True):
+        assert kernel.py_hypot(a, b) == math.hypot(a, b)
+    for values in rng.standard_normal((200, 12)) * 10.0 ** rng.integers(-5, 5, (200, 12)):
+        assert kernel.py_sum(values, 12, batch._COMPENSATED_SUM) == sum(values.tolist())
+
+
+def _series(
+    t: np.ndarray, dx: np.ndarray, dy: np.ndarray, rest: np.ndarray, tau: np.ndarray
+) -> TrackingSeries:
+    n = t.size
+    zeros = np.zeros(n)
+    return TrackingSeries(
+        name="random",
+        a=0.1,
+        b=0.25,
+        t=t,
+        x=dx,
+        y=dy,
+        theta=zeros,
+        phi1=zeros,
+        dphi1=rest[0],
+        dtheta=rest[1],
+        x_d=zeros,
+        y_d=zeros,
+        theta_d=rest[2],
+        v_d=zeros,
+        w_d=zeros,
+        v_c=rest[3],
+        w_c=rest[4],
+        tau1=tau[0],
+        tau2=tau[1],
+        fhat1=rest[5],
+        fhat2=rest[6],
+        E1=rest[7],
+        E2=rest[8],
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    n=st.integers(1, 60),
+    data=st.data(),
+)
+def test_streamed_metrics_equal_tracking_metrics(n: int, data: st.DataObject) -> None:
+    near = st.floats(-0.08, 0.08, allow_nan=False)
+    dx = data.draw(hnp.arrays(np.float64, n, elements=near))
+    dy = data.draw(hnp.arrays(np.float64, n, elements=near))
+    rest = data.draw(hnp.arrays(np.float64, (9, n), elements=st.floats(-5.0, 5.0)))
+    tau = data.draw(hnp.arrays(np.float64, (2, n), elements=st.floats(-100.0, 100.0)))
+    period_ns = data.draw(st.sampled_from([1_000_000, 5_000_000, 10_000_000]))
+    t = (np.arange(n, dtype=np.int64) * period_ns) / 1e9
+    series = _series(t, dx, dy, rest, tau)
+    err = np.hypot(dx, dy)
+    lateral = -np.sin(series.theta_d) * dx + np.cos(series.theta_d) * dy
+    dv1 = left_wheel_rate(series.v_c, series.w_c, series.a, series.b) - series.dphi1
+    dv2 = series.w_c - series.dtheta
+    acc = kernel.stream_arrays(t, err, lateral, tau[0], tau[1], dv1, dv2, CONVERGED_M)
+    acc[kernel.A_FHAT1 : kernel.A_EF2 + 1] = (rest[5, -1], rest[6, -1], rest[7, -1], rest[8, -1])
+    streamed = batch.finish_metrics(acc, lambda k: float(t[k]))
+    expected = tracking_metrics(series)
+    assert_equal_metrics(streamed, expected, "random series")
