@@ -42,7 +42,7 @@ from wmr_fcmac.controller import Fcmac, FcmacConfig
 from wmr_fuzzy.compensator import INPUTS, FuzzyCompensator, FuzzyConfig
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
 from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
-from wmr_tracking.batch import kernel as K
+from wmr_tracking.batch import kernel as K  # noqa: N812  (short: read dozens of times)
 from wmr_tracking.composition import Scenario
 from wmr_tracking.metrics import CONVERGED_M, run_results, tracking_metrics
 from wmr_tracking.series import TrackingSeries
@@ -204,28 +204,20 @@ def _params(scenario: Scenario, steps: int, period_ns: int) -> list[float]:
     return [float(values[name]) for name in K.PARAMS]
 
 
+def _stand_in(name: str, a: float, b: float) -> TrackingSeries:
+    """A two-sample series of zeros: what ``run_results`` needs to name its keys."""
+    values: dict[str, Any] = {f.name: np.zeros(2) for f in dataclasses.fields(TrackingSeries)}
+    values.update(name=name, a=a, b=b, t=np.arange(2.0))
+    return TrackingSeries(**values)
+
+
 def _identity(scenario: Scenario, steps: int, end_ns: int, wall_s: float) -> dict[str, Any]:
-    """``run_results``' keys and identity values, from a two-sample stand-in series."""
-    z = np.zeros(2)
-    fields = {f.name: z for f in dataclasses.fields(TrackingSeries)}
-    fields.update(name=scenario.name, a=scenario.robot.a, b=scenario.robot.b, t=np.arange(2.0))
-    series = TrackingSeries(**fields)
+    """``run_results``' keys and identity values, from a stand-in series."""
+    series = _stand_in(scenario.name, scenario.robot.a, scenario.robot.b)
     return run_results(scenario, series, steps=steps, end_ns=end_ns, wall_s=wall_s, saturated=0)
 
 
-_TRACKING_KEYS = tuple(
-    tracking_metrics(
-        TrackingSeries(
-            **{
-                **{f.name: np.zeros(2) for f in dataclasses.fields(TrackingSeries)},
-                "name": "keys",
-                "a": 1.0,
-                "b": 1.0,
-                "t": np.arange(2.0),
-            }
-        )
-    )
-)
+_TRACKING_KEYS = tuple(tracking_metrics(_stand_in("keys", 1.0, 1.0)))
 
 
 def finish_metrics(acc: NDArray[np.float64], t_at: Callable[[int], float]) -> dict[str, Any]:
@@ -265,6 +257,15 @@ def finish_metrics(acc: NDArray[np.float64], t_at: Callable[[int], float]) -> di
             f"{list(out)}: teach wmr_tracking.batch the new ones"
         )
     return out
+
+
+def _grid_time(period_ns: int) -> Callable[[int], float]:
+    """t_k = k · period [s], as the scalar loop's grid computes it."""
+
+    def t_at(k: int) -> float:
+        return (k * period_ns) / 1e9
+
+    return t_at
 
 
 def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list[dict[str, Any]]:
@@ -359,7 +360,7 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
         steps = steps_of[r]
         period_ns = int(ip[r, K.I_PERIOD_NS])
         row = _identity(s, steps, steps * period_ns, wall / n)
-        metrics = finish_metrics(acc[r], lambda k, period=period_ns: (k * period) / 1e9)
+        metrics = finish_metrics(acc[r], _grid_time(period_ns))
         row.update(metrics)
         row["saturated_steps"] = int(acc[r, K.A_SATURATED])
         results.append(row)

@@ -63,7 +63,7 @@ _TWO_PI = 2.0 * math.pi
 _TINY_TOTAL = 1e-200
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _dl_mul(x: float, y: float) -> tuple[float, float]:
     """x·y as hi + lo (Dekker, Veltkamp split), as CPython 3.11's ``dl_mul``."""
     t = x * 134217729.0
@@ -79,7 +79,7 @@ def _dl_mul(x: float, y: float) -> tuple[float, float]:
     return z, zz
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def py_hypot(x: float, y: float) -> float:
     """CPython 3.11's ``math.hypot(x, y)`` (``vector_norm``), not libm's ``hypot``."""
     x = abs(x)
@@ -116,7 +116,7 @@ def py_hypot(x: float, y: float) -> float:
     return h / scale
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def py_sum(values: Array, n: int, compensated: bool) -> float:
     """CPython's ``sum`` of ``values[:n]`` (floats): plain before 3.12, Neumaier from 3.12."""
     f = 0.0
@@ -138,7 +138,7 @@ def py_sum(values: Array, n: int, compensated: bool) -> float:
     return f
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _neumaier(acc: Array, i: int, x: float) -> None:
     """Add ``x`` to the compensated sum (acc[i], acc[i + 1])."""
     f = acc[i]
@@ -150,7 +150,7 @@ def _neumaier(acc: Array, i: int, x: float) -> None:
     acc[i] = t
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def wrap(angle: float) -> float:
     """``wmr_common.convert.wrap_angle``: to (−π, π] [rad]."""
     wrapped = np.fmod(angle + math.pi, _TWO_PI)
@@ -159,14 +159,14 @@ def wrap(angle: float) -> float:
     return wrapped - math.pi
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _clip(value: float, limit: float) -> float:
     """Python's ``max(-limit, min(limit, value))``."""
     m = value if value < limit else limit
     return m if m > -limit else -limit
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _sign(x: float) -> float:
     """Python's ``(x > 0.0) - (x < 0.0)`` as a float (sgn of eq. 77)."""
     if x > 0.0:
@@ -176,7 +176,7 @@ def _sign(x: float) -> float:
     return 0.0
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _membership(pts: Array, x: float) -> float:
     """``wmr_fuzzy.compensator.membership`` of a trapezoid (a triangle has c = b)."""
     a, b, c, d = pts[0], pts[1], pts[2], pts[3]
@@ -189,7 +189,7 @@ def _membership(pts: Array, x: float) -> float:
     return (d - x) / (d - c)
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _active(
     fz: int,
     v: int,
@@ -228,7 +228,7 @@ def _active(
     return n
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool) -> None:
     """``receptive_fields``: the 12 normalized fields Φ (eqs. 14-18) into ``phi``."""
     for m in range(3):
@@ -273,7 +273,7 @@ def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool
         phi[q] = raw[q] * inv
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def metrics_update(
     acc: Array,
     k: int,
@@ -326,7 +326,7 @@ def metrics_update(
     acc[A_COUNT] += 1.0
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def stream_arrays(
     t: Array,
     err: Array,
@@ -349,7 +349,7 @@ def stream_arrays(
     return acc
 
 
-@njit(cache=True)  # type: ignore[misc]
+@njit(cache=True)
 def _run_chunk(
     r: int,
     k0: int,
@@ -451,9 +451,10 @@ def _run_chunk(
             if not (math.isfinite(de) and math.isfinite(vt) and math.isfinite(theta_e)):
                 status[r] = 1
                 break
-            n_de = _active(fz, 0, de, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_de, m_de)  # noqa: E501
-            n_vt = _active(fz, 1, vt, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_vt, m_vt)  # noqa: E501
-            n_th = _active(fz, 2, theta_e, nb, breaks, nsets, points, pcount, pidx, pslope, pint, i_th, m_th)  # noqa: E501
+            tabs = (nb, breaks, nsets, points, pcount, pidx, pslope, pint)
+            n_de = _active(fz, 0, de, *tabs, i_de, m_de)
+            n_vt = _active(fz, 1, vt, *tabs, i_vt, m_vt)
+            n_th = _active(fz, 2, theta_e, *tabs, i_th, m_th)
             num_v = 0.0
             num_w = 0.0
             if product:
@@ -641,7 +642,7 @@ def _run_chunk(
     st[S_I1], st[S_I2] = int1, int2
 
 
-@njit(parallel=True, cache=True)  # type: ignore[misc]
+@njit(parallel=True, cache=True)
 def advance(
     k0: int,
     k1: int,
@@ -664,7 +665,7 @@ def advance(
     acc: Array,
     status: IntArray,
 ) -> None:
-    """Advance every run over the control steps k0 <= k < k1 (one disturbance chunk), in parallel."""
+    """Advance every run over the steps k0 <= k < k1 (one disturbance chunk), in parallel."""
     for r in prange(ip.shape[0]):
         _run_chunk(
             r, k0, k1, ip, p, lay, fz_product, nb, breaks, nsets, points, pcount, pidx,
