@@ -99,6 +99,16 @@ def test_runs_of_different_lengths_and_rates_share_a_batch() -> None:
     assert results[0]["wall_s"] == pytest.approx(total / 2)
 
 
+def test_slices_of_a_batch_give_the_same_metrics(monkeypatch: pytest.MonkeyPatch) -> None:
+    runs = [scenario_with("fig9_a", {"sim.disturbance_seed": i, "t_end": 0.5}) for i in range(3)]
+    whole = batch.run_batch(runs)
+    monkeypatch.setattr(batch, "SLICE", 2)
+    sliced = batch.run_batch(runs)
+    without_wall = [{k: v for k, v in r.items() if k not in WALL} for r in whole]
+    assert [{k: v for k, v in r.items() if k not in WALL} for r in sliced] == without_wall
+    assert len({r["position_error_final_m"] for r in whole}) == 3  # the seeds differ
+
+
 def _field_names(cls: type) -> set[str]:
     return {f.name for f in dataclasses.fields(cls)}
 

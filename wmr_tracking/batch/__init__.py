@@ -56,6 +56,8 @@ from wmr_tracking.series import TrackingSeries
 __all__ = ["run_batch", "supports"]
 
 CHUNK = DisturbanceStream.CHUNK
+SLICE = 1024
+"""Runs per kernel call: their draws take SLICE × CHUNK × 16 bytes (64 MiB)."""
 
 KINEMATIC = {"fuzzy": K.KIN_FUZZY, "kanayama": K.KIN_KANAYAMA, "none": K.KIN_NONE}
 DYNAMIC = {"fcmac": K.DYN_FCMAC, "ctc": K.DYN_CTC, "pi": K.DYN_PI}
@@ -279,7 +281,8 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
 
     Returns ``run_metrics(headless.run(s, t_end))`` for each, in order, with ``wall_s``
     the batch's wall time (set-up included) divided by the number of runs. ``ValueError``
-    for a scenario ``supports`` refuses, naming it and the reason, before any run.
+    for a scenario ``supports`` refuses, naming it and the reason, before any run. Runs
+    go through the kernel ``SLICE`` at a time, which bounds the memory of the draws.
     """
     for s in scenarios:
         reason = supports(s)
@@ -288,8 +291,26 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
     if not scenarios:
         return []
     wall0 = time.perf_counter()
-    n = len(scenarios)
     plans: dict[str, PublishedPlan] = {}
+    done: list[tuple[int, int, NDArray[np.float64]]] = []
+    for first in range(0, len(scenarios), SLICE):
+        done += _simulate(scenarios[first : first + SLICE], t_end, plans)
+    wall = time.perf_counter() - wall0
+    n = len(scenarios)
+    results = []
+    for s, (steps, period_ns, acc) in zip(scenarios, done, strict=True):
+        row = _identity(s, steps, steps * period_ns, wall / n)
+        row.update(finish_metrics(acc, _grid_time(period_ns)))
+        row["saturated_steps"] = int(acc[K.A_SATURATED])
+        results.append(row)
+    return results
+
+
+def _simulate(
+    scenarios: Sequence[Scenario], t_end: float | None, plans: dict[str, PublishedPlan]
+) -> list[tuple[int, int, NDArray[np.float64]]]:
+    """(steps, period [ns], streamed metrics) of each run; ``plans`` caches the plans."""
+    n = len(scenarios)
     groups: dict[tuple[str, int], int] = {}
     group_steps: list[int] = []
     fuzzy_index: dict[str, int] = {}
@@ -354,20 +375,10 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
             if rng is not None and k0 < steps_of[r]:
                 draws[r] = rng.random((CHUNK, 2))
         K.advance(k0, k0 + CHUNK, ip, p, lay, *bank, ref, draws, state, acc, status)
-    wall = time.perf_counter() - wall0
     failed = np.flatnonzero(status)
     if failed.size:
         raise ValueError(
             f"scenario {scenarios[int(failed[0])].name}: fuzzy inputs became non-finite "
             "(the scalar loop raises too)"
         )
-    results = []
-    for r, s in enumerate(scenarios):
-        steps = steps_of[r]
-        period_ns = int(ip[r, K.I_PERIOD_NS])
-        row = _identity(s, steps, steps * period_ns, wall / n)
-        metrics = finish_metrics(acc[r], _grid_time(period_ns))
-        row.update(metrics)
-        row["saturated_steps"] = int(acc[r, K.A_SATURATED])
-        results.append(row)
-    return results
+    return [(steps_of[r], int(ip[r, K.I_PERIOD_NS]), acc[r]) for r in range(n)]
