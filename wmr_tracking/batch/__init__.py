@@ -15,7 +15,8 @@ hundred bytes of state per run.
 
 Why numba (measured on this 2-core machine, shared with other jobs): a prototype of the
 receptive fields and the RK4 step alone took 238 ns per run-step as numpy over a batch
-axis of 1,000 runs and 82 ns as a numba per-run loop on one core (load 1.7); numpy's own
+axis of 1,000 runs and 82 ns as a numba per-run loop on one core (load 1.7; at load 3.1,
+``bench/bench_batch_choice.py``: 620 and 190 ns); numpy's own
 SIMD exp differs from CPython's ``math.exp`` (libm) in 4.6 % of 10⁶ samples, so a numpy
 loop would not give the scalar loop's floats; and the fuzzy inference's data-dependent
 active sets suit a compiled loop. The whole loop, fig9_a (114,887 steps
