@@ -4,7 +4,25 @@
 #
 # Control law (eq. 24), per subsystem i = 1 (φ1), 2 (θ), with e_i = y_c,i − y_i:
 #   τ = (Ḡ + Ĝ)⁻¹ [−f̄ − f̂ + ÿ_d + Λᵀe + u_r]
+#
+# The controller (wmr_fcmac.baselines.dynamic_controller; read-only on fcmac_node):
+#   fcmac  the paper's law below, with its switches (adapt_f, robust, ...)
+#   ctc    computed torque on the nominal model, no adaptation: τ = Ḡ⁻¹[−f̄ + ÿ_d + Λᵀe],
+#          the FCMAC with f̂ ≡ 0, Ĝ ≡ 0, u_r ≡ 0 (same e, Λ = gains and torque clip)
+#   pi     a PI loop on each wheel's speed, as a ros2_control user runs under
+#          diff_drive_controller: φ̇1_c = (v_c − b ω_c)/a, φ̇2_c = (v_c + b ω_c)/a,
+#          τ_i = clip(K_p e_i + K_i ∫e_i, ±torque_limit), e_i = φ̇i_c − φ̇i; the integral
+#          is frozen while the raw torque exceeds the limit (anti-windup).
+controller: fcmac
 gains: [[200.0, 30.0], [200.0, 30.0]]   # Λ: (λ_i1, λ_i2) for φ1 and θ (eq. 57)
+# (K_p [N m s/rad], K_i [N m/rad]) of the pi controller, the same for both wheels. From
+# the nominal wheel dynamics: in wheel coordinates the torque-to-acceleration matrix is
+# T G (T maps (φ̇1, θ̇) to (φ̇1, φ̇2)), whose diagonal is 0.982 rad/s² per N m for this
+# robot (robot.yaml), so each wheel is J φ̈ = τ + coupling with J = 1/0.982 = 1.02 kg m².
+# PI on J s φ̇ = τ: closed loop J s² + K_p s + K_i, placed at a double pole
+# ω_n = 20 rad/s (ζ = 1, the FCMAC's error poles are at 10 and 20 rad/s, Λ above):
+# K_p = 2 ζ ω_n J = 40.7, K_i = ω_n² J = 407, rounded to 40 and 400.
+pi_gains: [40.0, 400.0]
 q: [30.0, 30.0]                         # Q_i = q_i · I (eq. 58); P_i solves A_iᵀP_i + P_iA_i = −Q_i
 # FCMAC receptive fields (eqs. 13-19): 3 layers × 2 blocks per input, Gaussian
 # exp(−(r − m)²/σ²), 12 normalized products, over the two FCMAC inputs r (the paper's

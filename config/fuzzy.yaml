@@ -25,6 +25,26 @@
 # rule R5) starts beyond the 5 m initial offsets, and Δv up to 1 m/s lets the robot
 # catch up with a reference that cruises at 0.5 m/s.
 enabled: true
+# The kinematic controller: fuzzy (the rule base below, the paper's), kanayama (a baseline:
+#   v_c = v_d cos θ_e + K_x x_e,  ω_c = ω_d + v_d (K_y y_e + K_θ sin θ_e),
+#   Kanayama, Kimura, Miyazaki and Noguchi, "A stable tracking control method for an
+#   autonomous mobile robot", ICRA 1990, stable for every K > 0), or none (u_c = u_d, as
+#   enabled: false). Reported Δu = u_c − u_d.
+controller: fuzzy
+# (K_x [1/s], K_y [1/m²], K_θ [1/m]). Linearized about the reference at speed v_d, the
+# law gives ẋ_e = −K_x x_e and ÿ_e + v_d K_θ ẏ_e + v_d² K_y y_e = 0; Kanayama et al. pick
+# K_θ = 2 √K_y (critical damping). This project's choice for this robot and path (cruise
+# v_d = 0.5 m/s, inner loops at 10-20 rad/s): the lateral loop's natural frequency
+# v_d √K_y = 1 rad/s (K_y = 4, K_θ = 4), K_x = 1 /s; a 5 m offset then asks for at most
+# 5 m/s and 10 rad/s at the start, which the torque limit allows. See the README's
+# "Controllers" for how the choice was checked.
+kanayama_gains: [1.0, 4.0, 4.0]
+# The rule table the controller fuzzy uses: table1 (Table 1 below, the paper's: Δv >= 0
+# in every cell, so a robot ahead of its reference cannot slow down) or signed: the
+# outputs and rules of config/fuzzy_signed.yaml replace those below (Δv < 0 where the
+# robot is ahead, x_e < 0; every other cell as Table 1). Scenarios, overrides and the
+# fuzzy_node parameter name the table; the file is merged by wmr_tracking.composition.
+rule_table: table1
 and_operator: product
 inputs:
   de:

@@ -103,8 +103,9 @@ def test_one_results_builder_for_every_runner() -> None:
     tracking = list(tracking_metrics(series))
     headless = run_metrics(log)
     assert list(headless) == [
-        "scenario", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps", "wall_s",
-        "steps_per_s", *tracking, "saturated_steps",
+        "scenario", "fuzzy_compensator", "kinematic_controller", "dynamic_controller",
+        "control_rate_hz", "t_end_s", "steps", "wall_s", "steps_per_s", *tracking,
+        "saturated_steps",
     ]  # fmt: skip
     assert headless["steps_per_s"] == 200 / log.wall_s and headless["t_end_s"] == 0.2
     graph = run_results(
@@ -112,8 +113,9 @@ def test_one_results_builder_for_every_runner() -> None:
         wall_s=0.0, steps_missing=3,
     )  # fmt: skip
     assert list(graph) == [
-        "scenario", "graph", "fuzzy_compensator", "control_rate_hz", "t_end_s", "steps",
-        "wall_s", "steps_per_s", "steps_missing", *tracking, "saturated_steps",
+        "scenario", "graph", "fuzzy_compensator", "kinematic_controller", "dynamic_controller",
+        "control_rate_hz", "t_end_s", "steps", "wall_s", "steps_per_s", "steps_missing",
+        *tracking, "saturated_steps",
     ]  # fmt: skip
     assert graph["steps_per_s"] is None and graph["steps_missing"] == 3
     # without the runner's own count, the torques at the limit are counted

@@ -39,6 +39,8 @@ from wmr_common.fields import check_ranges, spec
 from wmr_sim.dynamics import RobotModel, left_wheel_rate
 
 ROBUST_TERMS = ("none", "sgn", "sat")
+DYNAMIC_CONTROLLERS = ("fcmac", "ctc", "pi")
+"""The dynamic level's controllers (``FcmacConfig.controller``; wmr_fcmac.baselines)."""
 FCMAC_INPUTS = ("measured", "reference")
 N_LAYERS = 3
 N_BLOCKS = 2
@@ -68,10 +70,23 @@ def _pair(name: str, value: object, nonneg: bool = True) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class FcmacConfig:
-    """Gains, receptive fields and adaptation options of ``config/fcmac.yaml``."""
+    """Gains, receptive fields and adaptation options of ``config/fcmac.yaml``.
 
+    ``controller`` picks the law (``wmr_fcmac.baselines.dynamic_controller``): this
+    module's FCMAC, computed torque on the nominal model (ctc) or a PI loop per wheel
+    speed (pi, with ``pi_gains``).
+    """
+
+    controller: str = spec(
+        "dynamic controller: fcmac (the paper's), ctc (computed torque, nominal model) or pi "
+        "(PI per wheel speed); read-only: their states differ",
+        read_only=True,
+    )
     gains: tuple[tuple[float, float], tuple[float, float]] = spec(
         "Λ rows (λ1, λ2) for φ1 and θ, eq. 57 (flattened as a ROS parameter)", "1/s², 1/s"
+    )
+    pi_gains: tuple[float, float] = spec(
+        "controller pi: (K_p, K_i) of each wheel's speed loop, both > 0", "N m s/rad, N m/rad"
     )
     q: tuple[float, float] = spec("Q_i = q_i I of the Lyapunov equation, eq. 58")
     inputs: str = spec("FCMAC inputs: measured (φ̇1, θ̇) or reference (φ̇1_c, θ̇_c)")
@@ -110,6 +125,11 @@ class FcmacConfig:
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        checks.one_of("controller", self.controller, DYNAMIC_CONTROLLERS)
+        pi_gains = _pair("pi_gains", self.pi_gains, nonneg=False)
+        for i, v in enumerate(pi_gains):
+            checks.positive(f"pi_gains[{i}]", v)
+        object.__setattr__(self, "pi_gains", pi_gains)
         gains = self.gains
         if isinstance(gains, str) or not isinstance(gains, list | tuple) or len(gains) != 2:
             raise ValueError(f"gains must be two rows (λ1, λ2), got {gains!r}")

@@ -4,7 +4,9 @@ Subscribes ``cmd_vel`` (geometry_msgs/TwistStamped, the compensated u_c; plain T
 with ``use_stamped:=false``), ``joint_states`` (φ1, φ̇1 of ``left_joint``), ``odom``
 (θ, θ̇) and ``plan`` (for the planned y_d and its analytic ÿ_d; an untimed Path is timed
 on arrival, as in fuzzy_node). When the three state
-messages of one time stamp are in, it runs one ``Fcmac.step`` and publishes
+messages of one time stamp are in, it runs one step of the controller the read-only
+parameter ``controller`` names (fcmac: ``Fcmac.step``; ctc, pi: ``wmr_fcmac.baselines``)
+and publishes
 ``wheel_torques``: std_msgs/Float64MultiArray [left, right] in N m, the ros2_control
 forward_command_controller (effort) layout, and the same efforts on
 ``wheel_torques_stamped`` (sensor_msgs/JointState stamped with the state they answer,
@@ -27,6 +29,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
@@ -39,15 +42,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from wmr_common.convert import unwrap_towards
-from wmr_fcmac.controller import (
-    Fcmac,
-    FcmacConfig,
-    FcmacState,
-    Observation,
-    PlanPoint,
-    StepInfo,
-    weight_norms,
-)
+from wmr_fcmac.baselines import dynamic_controller, state_weight_norms
+from wmr_fcmac.controller import FcmacConfig, Observation, PlanPoint, StepInfo
 from wmr_fcmac.options import FcmacNodeOptions
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking.nodes import node_options
@@ -70,7 +66,7 @@ MAX_STEP_S = 0.1
 
 
 class FcmacNode(Node):
-    """Messages in, ``Fcmac.step``, torques out. The controller state lives in ``self.state``."""
+    """Messages in, the controller's ``step``, torques out; its state lives in ``self.state``."""
 
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("fcmac_node", context=context, **kwargs)  # type: ignore[arg-type]
@@ -79,8 +75,8 @@ class FcmacNode(Node):
         self.period_ns = scenario.sim.period_ns
         self._fcmac = ConfigParameters(self, scenario.fcmac, self._on_fcmac_change)
         self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
-        self.controller = Fcmac(self._fcmac.config, self.model)
-        self.state: FcmacState = self.controller.initial_state()
+        self.controller = dynamic_controller(self._fcmac.config, self.model)
+        self.state: Any = self.controller.initial_state()
         self.plan = PlanHolder(
             self.get_logger(),
             self.period_ns,
@@ -120,8 +116,9 @@ class FcmacNode(Node):
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_fcmac_change(self, cfg: FcmacConfig) -> None:
-        self.controller = Fcmac(cfg, self.model)
-        self.get_logger().info("FCMAC parameters changed; the adaptive state is kept")
+        # controller is read-only, so the state kept is of the new controller's kind
+        self.controller = dynamic_controller(cfg, self.model)
+        self.get_logger().info(f"{cfg.controller} parameters changed; its state is kept")
 
     # ---- inputs -------------------------------------------------------------------
 
@@ -250,7 +247,7 @@ class FcmacNode(Node):
     def _publish_diagnostics(self, ns: int, info: StepInfo) -> None:
         self.pub_fhat.publish(msgs.vector3(ns, info.fhat1, info.fhat2))
         self.pub_E.publish(msgs.vector3(ns, info.E1, info.E2))
-        self.pub_wnorm.publish(msgs.vector3(ns, *weight_norms(self.state)))
+        self.pub_wnorm.publish(msgs.vector3(ns, *state_weight_norms(self.state)))
         self.pub_e_phi.publish(msgs.vector3(ns, info.e_phi, info.de_phi, info.epb1))
         self.pub_e_theta.publish(msgs.vector3(ns, info.e_theta, info.de_theta, info.epb2))
 

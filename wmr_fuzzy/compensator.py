@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from wmr_common import checks
 from wmr_common.convert import wrap_angle
 from wmr_common.fields import check_ranges, spec
+from wmr_fuzzy.kanayama import KINEMATIC_CONTROLLERS, RULE_TABLES, kanayama
 
 INPUTS = ("de", "vartheta_e", "theta_e")
 """Input variables: distance [m], path angle [rad], heading error [rad]."""
@@ -109,9 +110,23 @@ class FuzzyConfig:
 
     ``inputs``, ``outputs`` and ``rules`` follow the schema documented in
     ``config/fuzzy.yaml``; they are normalized to read-only mappings of tuples.
+    ``controller`` picks the law of ``FuzzyCompensator.compensate``: the rule base
+    (fuzzy), Kanayama's (``wmr_fuzzy.kanayama``) or none. ``rule_table`` names the
+    table ``outputs`` and ``rules`` hold; the composition layer (wmr_tracking) loads
+    config/fuzzy_signed.yaml's for "signed", this class only checks the name.
     """
 
     enabled: bool = spec("apply the compensation; false publishes u_c = u_d")
+    controller: str = spec(
+        "kinematic controller: fuzzy (the paper's), kanayama or none (u_c = u_d)"
+    )
+    kanayama_gains: tuple[float, float, float] = spec(
+        "Kanayama's (K_x, K_y, K_θ), all > 0 (Kanayama et al., ICRA 1990)", "1/s, 1/m², 1/m"
+    )
+    rule_table: str = spec(
+        "fuzzy rule table: table1 (the paper's) or signed (config/fuzzy_signed.yaml: Δv < 0 "
+        "allowed where x_e < 0); a change loads that table's outputs and rules"
+    )
     and_operator: str = spec("t-norm of the antecedents: product or min")
     inputs: Mapping[str, Mapping[str, tuple[float, ...]]] = spec(
         "membership functions of de, vartheta_e, theta_e (fuzzy.yaml)", read_only=True
@@ -126,6 +141,12 @@ class FuzzyConfig:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"enabled must be true or false, got {self.enabled!r}")
         checks.one_of("and_operator", self.and_operator, AND_OPERATORS)
+        checks.one_of("controller", self.controller, KINEMATIC_CONTROLLERS)
+        checks.one_of("rule_table", self.rule_table, RULE_TABLES)
+        gains = checks.vector("kanayama_gains", self.kanayama_gains, 3)
+        for i, gain in enumerate(gains):
+            checks.positive(f"kanayama_gains[{i}]", gain)
+        object.__setattr__(self, "kanayama_gains", (gains[0], gains[1], gains[2]))
         object.__setattr__(self, "inputs", self._normalize_inputs(self.inputs))
         object.__setattr__(self, "outputs", self._normalize_outputs(self.outputs))
         object.__setattr__(self, "rules", self._normalize_rules(self.rules))
@@ -216,6 +237,15 @@ class FuzzyConfig:
             cells.append((parts[0], parts[1]))
         return tuple(cells)
 
+    @property
+    def label(self) -> str:
+        """The law ``compensate`` applies: fuzzy, fuzzy_signed, kanayama or none."""
+        if not self.enabled or self.controller == "none":
+            return "none"
+        if self.controller == "fuzzy" and self.rule_table == "signed":
+            return "fuzzy_signed"
+        return self.controller
+
     def consequents(self, theta_set: str, vartheta_set: str, de_set: str) -> tuple[str, str]:
         """Return the (Δv, Δw) set names of the rule for these antecedent sets."""
         column = self.rules["columns"].index(de_set)
@@ -293,11 +323,13 @@ class FuzzyCompensator:
 
     Validation happened in ``FuzzyConfig``; construction precomputes the interval
     tables and the consequent values, so inference does no lookups by name.
+    ``compensate`` applies the config's controller (fuzzy, kanayama or none).
     """
 
     def __init__(self, config: FuzzyConfig) -> None:
         self.config = config
-        self.enabled = config.enabled
+        self.enabled = config.enabled and config.controller != "none"
+        self._kanayama = config.kanayama_gains if config.controller == "kanayama" else None
         self._product = config.and_operator == "product"
         self._vars = [_Variable(config.inputs[v]) for v in INPUTS]
         de_sets, vt_sets, th_sets = (tuple(config.inputs[v]) for v in INPUTS)
@@ -368,12 +400,16 @@ class FuzzyCompensator:
         """u_c = u_d + Δu (eq. 61) from the robot pose and the reference pose.
 
         ``pose`` and ``reference`` are (x [m], y [m], θ [rad]); returns
-        (v_c [m/s], w_c [rad/s], posture error, Δv, Δw). With the compensator disabled,
-        Δu = 0.
+        (v_c [m/s], w_c [rad/s], posture error, Δv, Δw). Δu is the rule base's
+        (controller fuzzy), u_c − u_d of Kanayama's law (kanayama), or 0 (none, or the
+        compensator disabled).
         """
         err = posture_error(pose[0], pose[1], pose[2], reference[0], reference[1], reference[2])
         if not self.enabled:
             return v_d, w_d, err, 0.0, 0.0
+        if self._kanayama is not None:
+            v_c, w_c = kanayama(err.x_e, err.y_e, err.theta_e, v_d, w_d, self._kanayama)
+            return v_c, w_c, err, v_c - v_d, w_c - w_d
         dv, dw = self.infer(err.de, err.vartheta_e, err.theta_e)
         return v_d + dv, w_d + dw, err, dv, dw
 

@@ -4,8 +4,10 @@ Subscribes ``plan`` (nav_msgs/Path, transient_local; an untimed one, all stamps 
 Nav2 publishes it, is timed on arrival: ``wmr_planner.untimed``) and ``odom``
 (nav_msgs/Odometry).
 For each odometry message at time t it evaluates the reference at t, computes
-u_c = u_d + Δu (eq. 61) and publishes ``cmd_vel`` stamped t: geometry_msgs/TwistStamped
-(linear.x = v_c [m/s], angular.z = w_c [rad/s]), or Twist with ``use_stamped:=false``.
+u_c = u_d + Δu (eq. 61) with the parameter ``controller``'s law (fuzzy: the rule table
+``rule_table`` names; kanayama; none: u_c = u_d) and publishes ``cmd_vel`` stamped t:
+geometry_msgs/TwistStamped (linear.x = v_c [m/s], angular.z = w_c [rad/s]), or Twist with
+``use_stamped:=false``.
 
 Diagnostics, every ``diagnostics_every`` steps:
 ``fuzzy/posture_error`` (Vector3Stamped: x = x_e [m], y = y_e [m], z = θe [rad], eq. 12)
@@ -25,6 +27,7 @@ from rclpy.node import Node
 
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_fuzzy.options import FuzzyNodeOptions
+from wmr_tracking.composition import follow_rule_table
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
@@ -39,7 +42,9 @@ class FuzzyNode(Node):
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("fuzzy_node", context=context, **kwargs)  # type: ignore[arg-type]
         scenario = declared_scenario(self)
-        self._fuzzy = ConfigParameters(self, scenario.fuzzy, self._on_fuzzy_change)
+        self._fuzzy = ConfigParameters(
+            self, scenario.fuzzy, self._on_fuzzy_change, adjust=follow_rule_table
+        )
         self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
         self.compensator = FuzzyCompensator(self._fuzzy.config)
         self.plan = PlanHolder(
@@ -62,6 +67,7 @@ class FuzzyNode(Node):
 
     def _on_fuzzy_change(self, cfg: FuzzyConfig) -> None:
         self.compensator = FuzzyCompensator(cfg)
+        self.get_logger().info(f"kinematic controller now {cfg.label}")
 
     def _on_odom(self, data: bytes) -> None:
         if self.plan.reference is None:

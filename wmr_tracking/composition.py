@@ -10,12 +10,15 @@ A scenario file names only what differs from the defaults::
     fcmac: {robust: sat}
 
 Each of ``robot``, ``sim``, ``planner``, ``fuzzy`` and ``fcmac`` is merged onto
-``config/<name>.yaml`` and validated by that component's dataclass. The nodes and the
-headless runner read scenarios through this one function.
+``config/<name>.yaml`` and validated by that component's dataclass; with
+``fuzzy.rule_table: signed``, ``config/fuzzy_signed.yaml``'s outputs and rules come
+between the two. The nodes and the headless runner read scenarios through this one
+function.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -25,9 +28,10 @@ from typing import TYPE_CHECKING, Any
 from wmr_common import checks
 from wmr_fcmac.controller import FcmacConfig
 from wmr_fuzzy.compensator import FuzzyConfig
+from wmr_fuzzy.kanayama import RULE_TABLES
 from wmr_planner.spline import PlannerConfig
 from wmr_sim.dynamics import RobotConfig, SimConfig
-from wmr_tracking.config import config_dir, load_component, load_yaml
+from wmr_tracking.config import config_dir, load_component, load_yaml, merged
 
 if TYPE_CHECKING:
     from wmr_planner.reference import PublishedPlan
@@ -40,6 +44,9 @@ COMPONENTS: Mapping[str, type] = {
     "fcmac": FcmacConfig,
 }
 SCENARIO_KEYS = ("name", "description", "paper", "t_end", *COMPONENTS)
+RULE_TABLE_FILES: Mapping[str, str] = {"table1": "fuzzy.yaml", "signed": "fuzzy_signed.yaml"}
+"""The file in config/ holding each fuzzy rule table's ``outputs`` and ``rules``."""
+RULE_TABLE_KEYS = ("outputs", "rules")
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,56 @@ class Scenario:
                 plan = published_plan(self.planner)
             end = float(plan.t_ns[-1] - plan.t_ns[0]) / 1e9
         return max(1, round(end * 1e9 / self.sim.period_ns))
+
+
+def rule_table(name: str, directory: Path | None = None) -> dict[str, Any]:
+    """The ``outputs`` and ``rules`` of the fuzzy rule table ``name`` (``RULE_TABLES``).
+
+    table1 is fuzzy.yaml's; signed is config/fuzzy_signed.yaml, which holds those two
+    keys only. ``ValueError`` naming the file if it holds anything else.
+    """
+    checks.one_of("rule_table", name, RULE_TABLES)
+    path = (directory or config_dir()) / RULE_TABLE_FILES[name]
+    data = load_yaml(path)
+    if name != "table1" and sorted(data) != sorted(RULE_TABLE_KEYS):
+        raise ValueError(
+            f"{path}: a rule table holds exactly the keys {list(RULE_TABLE_KEYS)}, "
+            f"got {sorted(data)}"
+        )
+    missing = [key for key in RULE_TABLE_KEYS if key not in data]
+    if missing:
+        raise ValueError(f"{path}: missing key(s) {missing} of the rule table {name!r}")
+    return {key: data[key] for key in RULE_TABLE_KEYS}
+
+
+def with_rule_table(config: FuzzyConfig, name: str) -> FuzzyConfig:
+    """``config`` with the ``outputs`` and ``rules`` of the rule table ``name``."""
+    table = rule_table(name)
+    try:
+        return dataclasses.replace(config, rule_table=name, **table)
+    except ValueError as err:
+        raise ValueError(f"{config_dir() / RULE_TABLE_FILES[name]}: {err}") from err
+
+
+def follow_rule_table(previous: FuzzyConfig, new: FuzzyConfig) -> FuzzyConfig:
+    """``new``, with the named table's outputs and rules if its ``rule_table`` changed.
+
+    fuzzy_node's parameters: a new ``rule_table`` loads that table from config/.
+    """
+    if new.rule_table == previous.rule_table:
+        return new
+    return with_rule_table(new, new.rule_table)
+
+
+def _fuzzy_overrides(overrides: Mapping[str, Any]) -> Mapping[str, Any]:
+    """A scenario's fuzzy overrides, on top of the signed table's if it names that table.
+
+    The scenario's own ``outputs`` or ``rules`` still win over the table's.
+    """
+    name = merged(load_yaml(config_dir() / "fuzzy.yaml"), overrides).get("rule_table")
+    if name == "table1" or name not in RULE_TABLES:  # an unknown name: FuzzyConfig says so
+        return overrides
+    return merged(rule_table(str(name)), overrides)
 
 
 def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Path:
@@ -117,7 +174,10 @@ def load_scenario(
         if not isinstance(own, Mapping):
             raise ValueError(f"{source}: {key} must be a mapping of overrides, got {own!r}")
         extra = (overrides or {}).get(key) or {}
-        configs[key] = load_component(cls, key, {**own, **extra})
+        values: Mapping[str, Any] = {**own, **extra}
+        if key == "fuzzy":
+            values = _fuzzy_overrides(values)
+        configs[key] = load_component(cls, key, values)
     t_end = data.get("t_end")
     if t_end is not None:
         t_end = checks.positive("t_end", t_end)

@@ -1,10 +1,11 @@
 """The whole control loop without ROS: planner -> fuzzy -> FCMAC -> plant, in lockstep.
 
 It runs the same cores in the same order as the node graph: at each control step k
-the plant's state at t_k is observed, the fuzzy compensator turns the reference and
-the pose into u_c, the FCMAC turns u_c into torques, and the plant integrates them to
-t_{k+1}. The reference is rebuilt from the samples the planner node would publish, so
-the graph and this loop see the same numbers.
+the plant's state at t_k is observed, the kinematic level (``fuzzy.controller``: fuzzy,
+kanayama or none) turns the reference and the pose into u_c, the dynamic level
+(``fcmac.controller``: fcmac, ctc or pi) turns u_c into torques, and the plant
+integrates them to t_{k+1}. The reference is rebuilt from the samples the planner node
+would publish, so the graph and this loop see the same numbers.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_fcmac.controller import Fcmac, Observation, PlanPoint
+from wmr_fcmac.baselines import dynamic_controller
+from wmr_fcmac.controller import Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan, ref_points
 from wmr_sim.dynamics import (
@@ -106,7 +108,7 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
     offset_rows = [acceleration_offset(sim_cfg.delta_f, (d1, d2)) for d1, d2 in d_rows]
 
     fuzzy = FuzzyCompensator(scenario.fuzzy)
-    controller = Fcmac(scenario.fcmac, model)
+    controller = dynamic_controller(scenario.fcmac, model)
     integrator = Integrator(model, dt, sim_cfg.substeps)
     cstate = controller.initial_state()
     plant: PlantState = sim_cfg.initial_state()

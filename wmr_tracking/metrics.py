@@ -85,7 +85,9 @@ def run_results(
     """The results of one run, as every runner prints and writes them (the README's table).
 
     The run's identity (the scenario, then ``source``: where the run comes from, e.g.
-    its bag and graph), its extent (``steps`` control steps to ``end_ns`` [ns]), its speed
+    its bag and graph; whether the fuzzy compensator was enabled, the kinematic
+    controller: fuzzy, fuzzy_signed, kanayama or none, and the dynamic one: fcmac, ctc
+    or pi), its extent (``steps`` control steps to ``end_ns`` [ns]), its speed
     (with ``wall_s`` [s]), the steps it lacks (with ``steps_missing``), then
     ``tracking_metrics`` and the saturated steps: ``saturated`` if the runner counted
     them, else ``saturated_steps`` of the series.
@@ -93,6 +95,8 @@ def run_results(
     results: dict[str, Any] = {"scenario": scenario.name, **(source or {})}
     results.update(
         fuzzy_compensator=scenario.fuzzy.enabled,
+        kinematic_controller=scenario.fuzzy.label,
+        dynamic_controller=scenario.fcmac.controller,
         control_rate_hz=scenario.sim.control_rate,
         t_end_s=end_ns / 1e9,
         steps=steps,

@@ -154,9 +154,12 @@ class ConfigParameters(Generic[C]):
     """Declares a config's fields as parameters on ``node`` and keeps the config current.
 
     ``config`` is the validated config after the node's overrides. At run time a new
-    value is first validated by the dataclass, then by ``check`` (which raises
-    ``ValueError`` to refuse it, e.g. an infeasible plan); refused values are rejected
-    with the reason. ``on_change`` is then called with the accepted config.
+    value is first validated by the dataclass, then ``adjust(previous, new)`` gives the
+    config to use (e.g. fuzzy_node loads the rule table a new ``rule_table`` names; it
+    raises ``ValueError`` to refuse), then ``check`` (which raises ``ValueError`` to
+    refuse it, e.g. an infeasible plan); refused values are rejected with the reason.
+    ``on_change`` is then called with the accepted config. At start ``adjust`` gets
+    (``defaults``, the config the overrides built).
     """
 
     def __init__(
@@ -166,6 +169,7 @@ class ConfigParameters(Generic[C]):
         on_change: Callable[[C], None] | None = None,
         prefix: str = "",
         check: Callable[[C], None] | None = None,
+        adjust: Callable[[C, C], C] | None = None,
     ) -> None:
         if not dataclasses.is_dataclass(defaults) or isinstance(defaults, type):
             raise TypeError("defaults must be a dataclass instance")
@@ -192,8 +196,17 @@ class ConfigParameters(Generic[C]):
                 name, param.value, default, doc, variable_rows(field)
             )
         self._defaults = defaults
-        self.config: C = self._build(defaults, values)
+        self._adjust = adjust
+        self.config: C = self._adjusted(defaults, self._build(defaults, values))
         node.add_on_set_parameters_callback(self._on_set)
+
+    def _adjusted(self, previous: C, new: C) -> C:
+        if self._adjust is None:
+            return new
+        try:
+            return self._adjust(previous, new)
+        except ValueError as err:
+            raise ConfigError(f"{self._prefix}{err}") from err
 
     def _build(self, base: C, values: Mapping[str, Any]) -> C:
         try:
@@ -216,7 +229,7 @@ class ConfigParameters(Generic[C]):
                 values[field.name] = from_parameter_value(
                     p.name, p.value, getattr(self._defaults, field.name), doc, variable_rows(field)
                 )
-            new = self._build(self.config, values)
+            new = self._adjusted(self.config, self._build(self.config, values))
             if self._check is not None:
                 self._check(new)
         except ValueError as err:
