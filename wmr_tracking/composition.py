@@ -119,15 +119,16 @@ def follow_rule_table(previous: FuzzyConfig, new: FuzzyConfig) -> FuzzyConfig:
     return with_rule_table(new, new.rule_table)
 
 
-def _fuzzy_overrides(overrides: Mapping[str, Any]) -> Mapping[str, Any]:
+def _fuzzy_overrides(overrides: Mapping[str, Any]) -> tuple[Mapping[str, Any], Path | None]:
     """A scenario's fuzzy overrides, on top of the signed table's if it names that table.
 
-    The scenario's own ``outputs`` or ``rules`` still win over the table's.
+    Also the file the table came from (None for Table 1). The scenario's own
+    ``outputs`` or ``rules`` still win over the table's.
     """
     name = merged(load_yaml(config_dir() / "fuzzy.yaml"), overrides).get("rule_table")
     if name == "table1" or name not in RULE_TABLES:  # an unknown name: FuzzyConfig says so
-        return overrides
-    return merged(rule_table(str(name)), overrides)
+        return overrides, None
+    return merged(rule_table(str(name)), overrides), config_dir() / RULE_TABLE_FILES[str(name)]
 
 
 def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Path:
@@ -175,9 +176,15 @@ def load_scenario(
             raise ValueError(f"{source}: {key} must be a mapping of overrides, got {own!r}")
         extra = (overrides or {}).get(key) or {}
         values: Mapping[str, Any] = {**own, **extra}
+        table_file = None
         if key == "fuzzy":
-            values = _fuzzy_overrides(values)
-        configs[key] = load_component(cls, key, values)
+            values, table_file = _fuzzy_overrides(values)
+        try:
+            configs[key] = load_component(cls, key, values)
+        except ValueError as err:
+            if table_file is None:
+                raise
+            raise ValueError(f"{err} (outputs and rules from {table_file})") from err
     t_end = data.get("t_end")
     if t_end is not None:
         t_end = checks.positive("t_end", t_end)
