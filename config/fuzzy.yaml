@@ -34,10 +34,13 @@ controller: fuzzy
 # (K_x [1/s], K_y [1/m²], K_θ [1/m]). Linearized about the reference at speed v_d, the
 # law gives ẋ_e = −K_x x_e and ÿ_e + v_d K_θ ẏ_e + v_d² K_y y_e = 0; Kanayama et al. pick
 # K_θ = 2 √K_y (critical damping). This project's choice for this robot and path (cruise
-# v_d = 0.5 m/s, inner loops at 10-20 rad/s): the lateral loop's natural frequency
-# v_d √K_y = 1 rad/s (K_y = 4, K_θ = 4), K_x = 1 /s; a 5 m offset then asks for at most
-# 5 m/s and 10 rad/s at the start, which the torque limit allows. See the README's
-# "Controllers" for how the choice was checked.
+# v_d = 0.5 m/s, the dynamic level's error poles at 10 and 20 rad/s): the lateral loop's
+# natural frequency v_d √K_y = 1 rad/s (K_y = 4, K_θ = 4), an order below the inner
+# loops, and K_x = 1 /s, as fast. Checked headless on fig9_a / fig9_b (5 m off, 40 s,
+# with fcmac): converged in 8.6 / 6.8 s asking for |v_c| <= 2.9 m/s, |ω_c| <= 1.5 rad/s,
+# torque peaks 263 N m. Half these rates (0.5, 1, 2): 16.5 / 12.6 s; twice (2, 16, 8):
+# 4.8 / 3.5 s but |v_c| up to 5.8 m/s and 523 N m; (10, 64, 16): 2.7 s, |v_c| 22 m/s and
+# the torques at the 1000 N m limit.
 kanayama_gains: [1.0, 4.0, 4.0]
 # The rule table the controller fuzzy uses: table1 (Table 1 below, the paper's: Δv >= 0
 # in every cell, so a robot ahead of its reference cannot slow down) or signed: the
