@@ -18,6 +18,7 @@ from wmr_tracking.composition import load_scenario, resolve_scenario
 from wmr_tracking.config import build, config_dir, load_component, load_yaml, merged
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import CONVERGED_M, time_to_converge
+from wmr_tracking.progress import ProgressBar
 from wmr_tracking.scenario import run_metrics
 
 REQUIRED_KEYS = {
@@ -177,11 +178,11 @@ def test_progress_bar_only_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> Non
             pass
 
     monkeypatch.setattr(sys, "stderr", FakeErr(False))
-    bar = cli._ProgressBar("x")
+    bar = ProgressBar("x")
     bar(5, 10)
     assert written == []
     monkeypatch.setattr(sys, "stderr", FakeErr(True))
-    bar = cli._ProgressBar("x")
+    bar = ProgressBar("x")
     bar(5, 10)
     bar(10, 10)
     assert "5/10" in written[0] and written[-1] == "\n"

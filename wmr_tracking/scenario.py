@@ -20,6 +20,7 @@ from typing import Any
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import format_table, run_results
+from wmr_tracking.progress import ProgressBar
 
 
 def positive_seconds(text: str) -> float:
@@ -65,23 +66,6 @@ def run_metrics(log: RunLog) -> dict[str, Any]:
     )
 
 
-class _ProgressBar:
-    """A one-line progress bar on stderr, only when stderr is a terminal."""
-
-    def __init__(self, label: str) -> None:
-        self.label = label
-        self.enabled = sys.stderr.isatty()
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        filled = int(30 * done / max(total, 1))
-        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {done}/{total}")
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     parser = argparse.ArgumentParser(prog="scenario", description=__doc__.split("\n\n")[0])
@@ -107,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as err:
         print(f"scenario: {err}", file=sys.stderr)
         return 2
-    log = run(scenario, args.t_end, _ProgressBar(scenario.name))
+    log = run(scenario, args.t_end, ProgressBar(scenario.name))
     results = run_metrics(log)
     print(format_table(results))
     if args.json:

@@ -1,0 +1,96 @@
+"""A sweep's figures (matplotlib, Agg): box plots by group, a heat map for two numeric axes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
+
+from wmr_tracking.sweep.summary import (
+    GroupSummary,
+    Row,
+    group_label,
+    group_rows,
+    heat_axes,
+    heat_matrix,
+    values,
+)
+
+BOXES = {
+    "position_error_rms_m": "position error RMS (2nd half) [m]",
+    "time_to_converge_s": "time to converge (converged runs) [s]",
+    "torque_chatter_Nm_per_s": "torque chatter [N·m/s]",
+}
+
+
+def box_data(
+    rows: Sequence[Row], grid_keys: Sequence[str], metric: str
+) -> tuple[list[str], list[list[float]]]:
+    """The groups' labels and their values of ``metric``: what the box plot draws."""
+    groups = group_rows(rows, grid_keys)
+    labels = [group_label(grid_keys, g) for g in groups]
+    return labels, [values(members, metric) for members in groups.values()]
+
+
+def box_figure(rows: Sequence[Row], grid_keys: Sequence[str], metric: str, title: str) -> Figure:
+    """One box per group (an empty group draws no box) of ``metric``."""
+    labels, data = box_data(rows, grid_keys, metric)
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(labels) + 2.0), 4.5), layout="constrained")
+    ax.boxplot(data, tick_labels=labels, whis=(5.0, 95.0), showfliers=True)
+    ax.set_ylabel(BOXES.get(metric, metric))
+    ax.set_title(title)
+    ax.tick_params(axis="x", labelrotation=30 if len(labels) > 2 else 0)
+    ax.grid(axis="y", alpha=0.3)
+    return fig
+
+
+def heat_figure(summaries: Sequence[GroupSummary], grid_keys: Sequence[str], title: str) -> Figure:
+    """Median position error RMS and success rate over the two numeric grid keys."""
+    axes = heat_axes(summaries, grid_keys)
+    if axes is None:
+        raise ValueError("a heat map needs exactly two numeric grid keys")
+    xs, ys = axes
+    fig, panels = plt.subplots(1, 2, figsize=(11.0, 4.5), layout="constrained")
+    for ax, (metric, label) in zip(
+        panels,
+        (
+            ("position_error_rms_m", "median position error RMS [m]"),
+            ("success_rate", "success rate"),
+        ),
+        strict=True,
+    ):
+        image = ax.imshow(heat_matrix(summaries, grid_keys, metric), origin="lower", aspect="auto")
+        ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+        ax.set_yticks(range(len(ys)), [str(y) for y in ys])
+        ax.set_xlabel(grid_keys[0])
+        ax.set_ylabel(grid_keys[1])
+        ax.set_title(label)
+        fig.colorbar(image, ax=ax)
+    fig.suptitle(title)
+    return fig
+
+
+def write_figures(
+    name: str,
+    rows: Sequence[Row],
+    summaries: Sequence[GroupSummary],
+    grid_keys: Sequence[str],
+    out: Path,
+) -> list[Path]:
+    """box_<metric>.png for each of BOXES, heatmap.png if there are two numeric grid keys."""
+    written = []
+    figures = [(f"box_{m}.png", box_figure(rows, grid_keys, m, f"{name}: {m}")) for m in BOXES]
+    if heat_axes(summaries, grid_keys) is not None:
+        figures.append(("heatmap.png", heat_figure(summaries, grid_keys, name)))
+    for filename, fig in figures:
+        path = out / filename
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
