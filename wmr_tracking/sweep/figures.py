@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from wmr_tracking.sweep.summary import (
     GroupSummary,
@@ -38,16 +39,18 @@ def box_data(
     return labels, [values(members, metric) for members in groups.values()]
 
 
-def box_figure(rows: Sequence[Row], grid_keys: Sequence[str], metric: str, title: str) -> Figure:
-    """One box per group (an empty group draws no box) of ``metric``."""
+def box_figure(
+    rows: Sequence[Row], grid_keys: Sequence[str], metric: str, title: str
+) -> tuple[Figure, dict[str, list[Line2D]]]:
+    """One box per group of ``metric`` (whiskers at p5 and p95), and its artists."""
     labels, data = box_data(rows, grid_keys, metric)
     fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(labels) + 2.0), 4.5), layout="constrained")
-    ax.boxplot(data, tick_labels=labels, whis=(5.0, 95.0), showfliers=True)
+    boxes = ax.boxplot(data, tick_labels=labels, whis=(5.0, 95.0), showfliers=True)
     ax.set_ylabel(BOXES.get(metric, metric))
     ax.set_title(title)
     ax.tick_params(axis="x", labelrotation=30 if len(labels) > 2 else 0)
     ax.grid(axis="y", alpha=0.3)
-    return fig
+    return fig, boxes
 
 
 def heat_figure(summaries: Sequence[GroupSummary], grid_keys: Sequence[str], title: str) -> Figure:
@@ -85,7 +88,7 @@ def write_figures(
 ) -> list[Path]:
     """box_<metric>.png for each of BOXES, heatmap.png if there are two numeric grid keys."""
     written = []
-    figures = [(f"box_{m}.png", box_figure(rows, grid_keys, m, f"{name}: {m}")) for m in BOXES]
+    figures = [(f"box_{m}.png", box_figure(rows, grid_keys, m, f"{name}: {m}")[0]) for m in BOXES]
     if heat_axes(summaries, grid_keys) is not None:
         figures.append(("heatmap.png", heat_figure(summaries, grid_keys, name)))
     for filename, fig in figures:

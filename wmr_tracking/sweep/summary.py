@@ -60,16 +60,19 @@ def _hashable(value: Any) -> Any:
 
 
 def group_label(grid_keys: Sequence[str], group: tuple[Any, ...]) -> str:
-    """``sim.disturbance_seed=0, fuzzy.enabled=true``; ``all`` without grid keys."""
+    """``sim.disturbance_seed=0, fuzzy.enabled=true`` (long values cut), else ``all``."""
     if not grid_keys:
         return "all"
     return ", ".join(f"{k}={_text(v)}" for k, v in zip(grid_keys, group, strict=True))
 
 
-def _text(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return str(value)
+def _listed(value: Any) -> Any:
+    return [_listed(v) for v in value] if isinstance(value, tuple) else value
+
+
+def _text(value: Any, width: int = 24) -> str:
+    text = ("true" if value else "false") if isinstance(value, bool) else str(_listed(value))
+    return text if len(text) <= width else text[: width - 1] + "…"
 
 
 def values(rows: Sequence[Row], metric: str) -> list[float]:

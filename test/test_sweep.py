@@ -1,0 +1,455 @@
+"""Sweeps: expansion of a sweep file, bad input, identical rows on every backend (and equal
+to ``python -m wmr_tracking.scenario`` alone), failed runs, --resume, summary, figures."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import socket
+import subprocess
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wmr_tracking.config import config_dir, load_yaml
+from wmr_tracking.overrides import apply_overrides, metrics_row, scenario_source
+from wmr_tracking.sweep import cli, engine, figures, results, summary
+from wmr_tracking.sweep.spec import expand, parse_sweep, run_id
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL: dict[str, Any] = {
+    "name": "small",
+    "scenario": "fig9_a",
+    "t_end": 1.0,
+    "grid": {"sim.disturbance_seed": [0, 1]},
+    "random": {"count": 2, "seed": 3, "uniform": {"sim.initial_pose.0": [-8.0, -7.0]}},
+}
+
+
+def _with(**changes: Any) -> dict[str, Any]:
+    return {**SMALL, **changes}
+
+
+def _drawing(**keys: Any) -> dict[str, Any]:
+    return _with(random={"count": 1, "seed": 0, **keys})
+
+
+def _write(path: Path, data: Any) -> Path:
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path
+
+
+def _sweep(tmp_path: Path, argv: list[str], data: Any = SMALL, out: str = "out") -> int:
+    return cli.main(
+        [str(_write(tmp_path / "sweep.yaml", data)), "--out", str(tmp_path / out), *argv]
+    )
+
+
+def _rows(path: Path) -> list[dict[str, Any]]:
+    return results.decoded(results.read_rows(path)[1])
+
+
+# --- expansion ---------------------------------------------------------------------------
+
+
+def test_the_grid_is_crossed_with_the_same_seeded_draws_for_every_point() -> None:
+    data = {
+        "scenario": "fig9_a",
+        "grid": {"sim.disturbance_seed": [0, 1, 2], "fuzzy.enabled": [True, False]},
+        "random": {
+            "count": 4,
+            "seed": 7,
+            "uniform": {"sim.initial_pose.0": [-9.0, -6.0]},
+            "choice": {"fcmac.robust": ["sat", "sgn"]},
+        },
+    }
+    sweep = parse_sweep(data)
+    specs = expand(sweep, "shared")
+    assert sweep.size == len(specs) == 3 * 2 * 4
+    assert sweep.keys == (
+        "sim.disturbance_seed", "fuzzy.enabled", "sim.initial_pose.0", "fcmac.robust",
+    )  # fmt: skip
+    # the draws are numpy's, in order: per draw the uniform keys, then the choices
+    rng = np.random.default_rng(7)
+    draws: list[dict[str, Any]] = []
+    for _ in range(4):
+        x = float(rng.uniform(-9.0, -6.0))
+        draws.append({"sim.initial_pose.0": x, "fcmac.robust": ["sat", "sgn"][rng.integers(2)]})
+    expected = [
+        {"sim.disturbance_seed": seed, "fuzzy.enabled": on, **draw}
+        for seed in (0, 1, 2) for on in (True, False) for draw in draws
+    ]  # fmt: skip
+    assert [s.overrides for s in specs] == expected
+    assert [s.group for s in specs] == [
+        (e["sim.disturbance_seed"], e["fuzzy.enabled"]) for e in expected
+    ]
+    assert [s.index for s in specs] == list(range(24))
+    assert [s.run[:5] for s in specs[:2]] == ["0000-", "0001-"]
+    assert len({s.run for s in specs}) == 24
+    # the ids depend on the spec alone: the same again, others for another base or t_end
+    assert [s.run for s in expand(parse_sweep(data), "shared")] == [s.run for s in specs]
+    assert {s.run for s in expand(sweep, "other")}.isdisjoint(s.run for s in specs)
+    assert all(-9.0 <= d["sim.initial_pose.0"] < -6.0 for d in draws)
+    # wide enough for the last index
+    assert run_id(7, 10_000, {}, "").startswith("0007-")
+    assert run_id(7, 10_001, {}, "").startswith("00007-")
+
+
+def test_a_grid_alone_and_draws_alone() -> None:
+    grid = expand(parse_sweep({"scenario": "x", "grid": {"a.b": [1, 2], "c.d": [3, 4, 5]}}))
+    assert [s.overrides for s in grid] == [{"a.b": a, "c.d": c} for a in (1, 2) for c in (3, 4, 5)]
+    drawn = parse_sweep(
+        {"scenario": "x", "random": {"count": 5, "seed": 0, "choice": {"a.b": [1]}}}
+    )
+    specs = expand(drawn)
+    assert [s.overrides for s in specs] == [{"a.b": 1}] * 5 and {s.group for s in specs} == {()}
+    assert len({s.run for s in specs}) == 5  # the index tells equal draws apart
+
+
+@given(st.lists(st.integers(1, 4), min_size=0, max_size=3), st.integers(1, 5))
+def test_the_number_of_runs_is_the_product_of_the_sizes(sizes: list[int], count: int) -> None:
+    grid = {f"sim.k{i}": list(range(n)) for i, n in enumerate(sizes)}
+    data = {
+        "scenario": "x",
+        "grid": grid,
+        "random": {"count": count, "seed": 1, "uniform": {"u.v": [0, 1]}},
+    }
+    specs = expand(parse_sweep(data))
+    assert len(specs) == math.prod(sizes) * count == parse_sweep(data).size
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ([1, 2], r"a sweep file is a mapping"),
+        (_with(grids={}), r"unknown key 'grids'; known"),
+        (_with(scenario=None), r"scenario \(a name or a file\) is required"),
+        (_with(name=""), r"name must be a non-empty string"),
+        (_with(t_end=-1), r"t_end must be a positive number"),
+        (_with(grid={"sim.disturbance_seed": 3}), r"grid.sim.disturbance_seed must be a non-emp"),
+        (_with(grid={"sim.disturbance_seed": []}), r"must be a non-empty list"),
+        (_with(grid=[1]), r"grid must be a mapping"),
+        ({"scenario": "fig9_a", "grid": {}}, r"the grid is empty and there are no random draws"),
+        ({"scenario": "fig9_a"}, r"the grid is empty and there are no random draws"),
+        (_with(random={**SMALL["random"], "count": 0}), r"random.count must be an integer >= 1"),
+        (_with(random={**SMALL["random"], "seed": -1}), r"random.seed must be an integer >= 0"),
+        (_with(random={**SMALL["random"], "n": 1}), r"random: unknown key 'n'"),
+        (_drawing(), r"random draws nothing"),
+        (_drawing(uniform={"a.b": [2.0, 1.0]}), r"finite low < high"),
+        (_drawing(uniform={"a.b": [1.0, 1.0]}), r"finite low < high"),
+        (_drawing(uniform={"a.b": [0, 1, 2]}), r"random.uniform.a.b must be \[low, high\]"),
+        (_drawing(uniform={"a.b": [0, "x"]}), r"got \[0, 'x'\]"),
+        (_drawing(uniform={"a.b": [0, math.inf]}), r"finite"),
+        (_drawing(choice={"a.b": []}), r"random.choice.a.b must be a non-empty list"),
+        (_drawing(uniform={"sim.disturbance_seed": [0, 1]}), r"'sim.disturbance_seed' is both in"),
+    ],
+)  # fmt: skip
+def test_a_malformed_sweep_file_names_its_problem(data: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        parse_sweep(data, "s.yaml")
+
+
+# --- bad input on the command line: one line, exit 2, no run ------------------------------
+
+
+def _no_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize(
+    ("data", "argv", "match"),
+    [
+        (_with(grid={"sim.nope": [1]}), [], r"sim has no field 'nope'"),
+        (_with(grid={"sim.initial_pose.7": [1.0]}), [], r"index 7 out of range"),
+        (_with(grid={"sim.disturbance_seed": [0, -1]}), [],
+         r"run 0002-\w+ .*disturbance_seed must be an integer in \[0, 2147483647\], got -1"),
+        (_drawing(choice={"fcmac.robust": ["sat", "tanh"]}), [], r"robust"),
+        (_with(scenario="no_such_scenario"), [], r"no_such_scenario"),
+        (_with(grid={}, random=None), [], r"the grid is empty"),
+        (_drawing(uniform={"a.b": [1, 0]}), [], r"low < high"),
+        (_with(colour=1), [], r"unknown key 'colour'"),
+        (SMALL, ["--dask", "tcp://127.0.0.1:PORT", "--connect-timeout", "1"],
+         r"--dask tcp://127.0.0.1:\d+: cannot reach the scheduler"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_one_line_and_exit_2_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], data: Any, argv: list[str], match: str
+) -> None:
+    argv = [a.replace("PORT", str(_no_port())) for a in argv]
+    assert _sweep(tmp_path, argv, data) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sweep: "), err
+    assert re.search(match, err), err
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_the_executable_exits_2_with_one_line(tmp_path: Path) -> None:
+    sweep = _write(tmp_path / "s.yaml", {**SMALL, "grid": {"sim.nope": [1]}})
+    done = subprocess.run(
+        [sys.executable, "-m", "wmr_tracking.sweep", str(sweep), "--out", str(tmp_path / "o")],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "sim has no field 'nope'" in done.stderr
+    assert done.stdout == ""
+
+
+def test_batched_without_the_batch_module_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(engine, "batch_module", lambda: None)
+    assert _sweep(tmp_path, ["--engine", "batched"]) == 2
+    assert capsys.readouterr().err == (
+        "sweep: --engine batched: wmr_tracking.batch is not there yet; use scalar\n"
+    )
+    assert engine.resolve_engine("auto", []) == "scalar"
+
+
+# --- rows: every backend the same, each equal to the scenario runner alone ----------------
+
+
+def _scenario_cli_row(
+    tmp_path: Path, overrides: dict[str, Any], t_end: float, i: int
+) -> dict[str, Any]:
+    data, _ = scenario_source("fig9_a")
+    path = _write(tmp_path / f"run{i}.yaml", apply_overrides(data, overrides))
+    out = tmp_path / f"run{i}.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "wmr_tracking.scenario", str(path), "--t-end", str(t_end),
+         "--json", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return metrics_row(json.loads(out.read_text()))
+
+
+def test_sequential_workers_and_dask_write_the_same_rows_as_the_runner_alone(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from distributed import LocalCluster
+
+    assert _sweep(tmp_path, ["--workers", "1"], out="seq") == 0
+    assert _sweep(tmp_path, ["--workers", "2", "--chunk-size", "1"], out="pool") == 0
+    with LocalCluster(
+        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        assert _sweep(tmp_path, ["--dask", cluster.scheduler_address], out="dask") == 0
+    capsys.readouterr()
+    text = (tmp_path / "seq/results.csv").read_text()
+    assert (tmp_path / "pool/results.csv").read_text() == text
+    assert (tmp_path / "dask/results.csv").read_text() == text
+
+    rows = _rows(tmp_path / "seq/results.csv")
+    keys = ["sim.disturbance_seed", "sim.initial_pose.0"]
+    specs = expand(parse_sweep(SMALL))
+    assert [r["run"][:4] for r in rows] == ["0000", "0001", "0002", "0003"]
+    assert [{k: r[k] for k in keys} for r in rows] == [s.overrides for s in specs]
+    for i, row in enumerate(rows):
+        alone = _scenario_cli_row(tmp_path, {k: row[k] for k in keys}, 1.0, i)
+        assert row["error"] == ""
+        assert {k: row[k] for k in alone} == alone  # every metric, exactly
+        assert list(row) == ["run", *keys, *alone, "error"]
+    # the draws changed the runs: no two rows alike
+    assert len({row["position_error_rms_m"] for row in rows}) == 4
+
+
+def test_a_failing_run_is_a_row_with_its_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # accepted by the config, refused by the planner when the run starts (it turns back)
+    turns_back = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]
+    waypoints = load_yaml(config_dir() / "planner.yaml")["waypoints"]
+    data = {
+        "scenario": "fig9_a",
+        "t_end": 1.0,
+        "grid": {"planner.waypoints": [waypoints, turns_back]},
+    }
+    assert _sweep(tmp_path, ["--workers", "1"], data) == 0
+    assert "2 run now (1 failed)" in capsys.readouterr().out
+    good, bad = _rows(tmp_path / "out/results.csv")
+    labels, _ = figures.box_data([good, bad], ["planner.waypoints"], "position_error_rms_m")
+    assert labels == [
+        "planner.waypoints=[[-25.0, 0.0], [-15.0, …",
+        "planner.waypoints=[[0.0, 0.0], [1.0, 0.0]…",
+    ]
+    assert good["error"] == "" and good["steps"] == 1000 and good["planner.waypoints"] == waypoints
+    assert bad["error"].startswith(
+        "ValueError: kappa_max = 1.73205 1/m is below what the waypoints"
+    )
+    assert bad["planner.waypoints"] == turns_back
+    assert all(v is None for k, v in bad.items() if k not in ("run", "planner.waypoints", "error"))
+    with (tmp_path / "out/summary.csv").open() as f:
+        groups = list(csv.DictReader(f))
+    assert [(g["n"], g["failed"]) for g in groups] == [("1", "0"), ("1", "1")]
+
+
+def test_resume_runs_only_the_missing_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert _sweep(tmp_path, ["--workers", "1"]) == 0
+    path = tmp_path / "out/results.csv"
+    full = path.read_text()
+    lines = full.splitlines(keepends=True)
+    path.write_text(lines[0] + lines[3])  # as if it had stopped after one run (the third)
+    ran: list[str] = []
+    real = engine.run_one
+
+    def counted(base: Any, t_end: Any, spec: Any) -> engine.RunResult:
+        ran.append(spec.run)
+        return real(base, t_end, spec)
+
+    monkeypatch.setattr(engine, "run_one", counted)
+    assert _sweep(tmp_path, ["--workers", "1", "--resume"]) == 0
+    assert "4 runs, 1 already done, 3 run now" in capsys.readouterr().out
+    assert ran == [line.split(",")[0] for line in (lines[1], lines[2], lines[4])]
+    assert path.read_text() == full  # in run order, the same rows
+    # nothing left to run
+    ran.clear()
+    assert _sweep(tmp_path, ["--workers", "1", "--resume"]) == 0
+    assert ran == []
+    assert path.read_text() == full
+    # without --resume, or from another sweep (another t_end: other runs), it refuses
+    assert _sweep(tmp_path, ["--workers", "1"]) == 2
+    assert capsys.readouterr().err.endswith("results.csv exists: pass --resume to continue it\n")
+    assert _sweep(tmp_path, ["--workers", "1", "--resume", "--t-end", "0.5"]) == 2
+    assert "is not a run of this sweep" in capsys.readouterr().err
+    assert path.read_text() == full and ran == []
+
+
+# --- cells, summary, figures --------------------------------------------------------------
+
+
+@given(
+    st.one_of(
+        st.floats(allow_nan=False), st.integers(), st.booleans(), st.none(),
+        st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=3),
+        st.text(alphabet="abcxyz_", min_size=1),
+    )
+)  # fmt: skip
+def test_a_cell_reads_back_as_the_value_written(value: Any) -> None:
+    assert results.decode(results.encode(value)) == value
+
+
+def _synthetic_rows() -> list[dict[str, Any]]:
+    rng = np.random.default_rng(5)
+    rows: list[dict[str, Any]] = []
+    for a in (1, 2):
+        for b in (0.5, 1.5, 2.5):
+            for k in range(9):
+                converged = bool(rng.random() < 0.7)
+                error = "ValueError: x" if (a, b, k) == (2, 0.5, 3) else ""
+                rows.append({
+                    "run": f"{len(rows):04d}", "g.a": a, "g.b": b, "error": error,
+                    "converged": None if error else converged,
+                    "time_to_converge_s": float(rng.uniform(1, 9)) if converged else None,
+                    "position_error_rms_m": None if error else float(rng.lognormal()),
+                    "torque_peak_Nm.0": None if error else float(rng.uniform(0, 50)),
+                    "torque_peak_Nm.1": None if error else float(rng.uniform(0, 50)),
+                    "torque_chatter_Nm_per_s": None if error else float(rng.uniform(0, 900)),
+                })  # fmt: skip
+    return rows
+
+
+def _expected(members: Sequence[Mapping[str, Any]], metric: str) -> list[float]:
+    ok = [r for r in members if not r["error"]]
+    if metric == "torque_peak_Nm":
+        return [max(r["torque_peak_Nm.0"], r["torque_peak_Nm.1"]) for r in ok]
+    if metric == "time_to_converge_s":
+        return [r[metric] for r in ok if r["converged"]]
+    return [r[metric] for r in ok]
+
+
+def test_the_summary_is_numpys_percentiles_of_each_group() -> None:
+    rows = _synthetic_rows()
+    summaries = summary.summarize(rows, ["g.a", "g.b"])
+    assert [s.group for s in summaries] == [(a, b) for a in (1, 2) for b in (0.5, 1.5, 2.5)]
+    for s in summaries:
+        members = [r for r in rows if (r["g.a"], r["g.b"]) == s.group]
+        assert s.n == 9 and s.failed == (1 if s.group == (2, 0.5) else 0)
+        ok = [r for r in members if not r["error"] and r["converged"]]
+        assert s.success_rate == len(ok) / 9
+        for metric in summary.METRICS:
+            samples = _expected(members, metric)
+            median, p5, p95 = np.percentile(samples, [50, 5, 95])
+            assert s.stats[metric] == {"median": median, "p5": p5, "p95": p95}
+    assert summary.stats([]) == {"median": None, "p5": None, "p95": None}
+    table = summary.markdown("t", summaries)
+    assert table.count("\n| g.a=") == 6 and "| g.a=2, g.b=0.5 | 9 | 1 |" in table
+
+
+def test_summary_csv_of_a_real_sweep_matches_its_results(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = {**SMALL, "random": {**SMALL["random"], "count": 3}}
+    assert _sweep(tmp_path, ["--workers", "1"], data) == 0
+    rows = _rows(tmp_path / "out/results.csv")
+    with (tmp_path / "out/summary.csv").open() as f:
+        table = [results.decoded([r])[0] for r in csv.DictReader(f)]
+    assert [t["sim.disturbance_seed"] for t in table] == [0, 1]
+    for t in table:
+        members = [r for r in rows if r["sim.disturbance_seed"] == t["sim.disturbance_seed"]]
+        assert t["n"] == 3
+        errors = [r["position_error_rms_m"] for r in members]
+        assert [t[f"position_error_rms_m.{k}"] for k in ("median", "p5", "p95")] == list(
+            np.percentile(errors, [50, 5, 95])
+        )
+        peaks = [max(r["torque_peak_Nm.0"], r["torque_peak_Nm.1"]) for r in members]
+        assert t["torque_peak_Nm.p95"] == np.percentile(peaks, 95)
+        assert t["time_to_converge_s.median"] is None  # 1 s: none has converged
+        assert t["success_rate"] == 0.0
+    names = sorted(p.name for p in (tmp_path / "out").glob("*.png"))
+    assert names == [f"box_{m}.png" for m in sorted(figures.BOXES)]  # one grid key: no heat map
+    capsys.readouterr()
+
+
+def test_the_figures_draw_the_groups_values() -> None:
+    rows = _synthetic_rows()
+    keys = ["g.a", "g.b"]
+    labels, data = figures.box_data(rows, keys, "position_error_rms_m")
+    assert labels[0] == "g.a=1, g.b=0.5" and len(labels) == 6
+    fig, boxes = figures.box_figure(rows, keys, "position_error_rms_m", "t")
+    ax = fig.axes[0]
+    groups = summary.group_rows(rows, keys)
+    medians = [np.asarray(line.get_ydata())[0] for line in boxes["medians"]]
+    assert all(line.axes is ax for line in boxes["medians"])
+    assert [t.get_text() for t in ax.get_xticklabels()] == labels
+    for (group, members), values, median in zip(groups.items(), data, medians, strict=True):
+        assert values == _expected(members, "position_error_rms_m")
+        assert median == np.median(values), group
+    summaries = summary.summarize(rows, keys)
+    heat = figures.heat_figure(summaries, keys, "t")
+    image = np.asarray(heat.axes[0].images[0].get_array())
+    for i, b in enumerate((0.5, 1.5, 2.5)):
+        for j, a in enumerate((1, 2)):
+            members = groups[(a, b)]
+            assert image[i, j] == np.median(_expected(members, "position_error_rms_m"))
+    rate = np.asarray(heat.axes[1].images[0].get_array())  # axes 2 and 3: the colour bars
+    assert rate[0, 1] == sum(summary.succeeded(r) for r in groups[(2, 0.5)]) / 9
+    assert summary.heat_axes(summaries, ["g.a"]) is None
+    with pytest.raises(ValueError, match="exactly two numeric grid keys"):
+        summary.heat_matrix(summary.summarize(rows, ["g.a"]), ["g.a"], "position_error_rms_m")
+
+
+def test_the_example_sweep_file_builds_every_run() -> None:
+    path = ROOT / "config/sweeps/example.yaml"
+    sweep = cli.load_sweep(path)
+    base = cli.base_scenario(sweep, path)
+    specs = expand(sweep)
+    assert len(specs) == sweep.size <= 20
+    assert len(cli.build_all(base, specs)) == len(specs)
+    assert summary.heat_axes(
+        summary.summarize([{**s.overrides, "error": ""} for s in specs], sweep.grid_keys),
+        sweep.grid_keys,
+    ) is not None  # fmt: skip
