@@ -280,10 +280,7 @@ def test_a_failing_run_is_a_row_with_its_error(
     assert "2 run now (1 failed)" in capsys.readouterr().out
     good, bad = _rows(tmp_path / "out/results.csv")
     labels, _ = figures.box_data([good, bad], ["planner.waypoints"], "position_error_rms_m")
-    assert labels == [
-        "planner.waypoints=[[-25.0, 0.0], [-15.0, …",
-        "planner.waypoints=[[0.0, 0.0], [1.0, 0.0]…",
-    ]
+    assert labels == ["[[-25.0, 0.0], [-15.0, …", "[[0.0, 0.0], [1.0, 0.0]…"]
     assert good["error"] == "" and good["steps"] == 1000 and good["planner.waypoints"] == waypoints
     assert bad["error"].startswith(
         "ValueError: kappa_max = 1.73205 1/m is below what the waypoints"
@@ -418,7 +415,7 @@ def test_the_figures_draw_the_groups_values() -> None:
     rows = _synthetic_rows()
     keys = ["g.a", "g.b"]
     labels, data = figures.box_data(rows, keys, "position_error_rms_m")
-    assert labels[0] == "g.a=1, g.b=0.5" and len(labels) == 6
+    assert labels[0] == "1, 0.5" and len(labels) == 6
     fig, boxes = figures.box_figure(rows, keys, "position_error_rms_m", "t")
     ax = fig.axes[0]
     groups = summary.group_rows(rows, keys)

@@ -88,11 +88,14 @@ def metric_keys(base: dict[str, Any]) -> list[str]:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sweep", description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep", type=Path, help="sweep file (YAML)")
-    parser.add_argument("--out", type=Path, required=True, help="directory for the results")
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="directory for the results"
+    )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
         type=positive_int,
+        metavar="N",
         default=os.cpu_count() or 1,
         help="local worker processes (default: the number of cores; 1 runs in this process)",
     )
@@ -101,16 +104,22 @@ def _parser() -> argparse.ArgumentParser:
         "--resume", action="store_true", help="continue DIR/results.csv: run only missing runs"
     )
     parser.add_argument(
-        "--t-end", type=positive_seconds, help="stop each run after this many seconds"
+        "--t-end",
+        type=positive_seconds,
+        metavar="SECONDS",
+        help="stop each run after this many seconds (default: the sweep file's t_end)",
     )
     parser.add_argument(
         "--engine", choices=engine.ENGINES, default="scalar", help="how runs are computed"
     )
-    parser.add_argument("--chunk-size", type=positive_int, help="runs per task (default: auto)")
+    parser.add_argument(
+        "--chunk-size", type=positive_int, metavar="N", help="runs per task (default: auto)"
+    )
     parser.add_argument(
         "--connect-timeout",
         type=positive_seconds,
         default=5.0,
+        metavar="SECONDS",
         help="seconds to wait for the Dask scheduler (default 5)",
     )
     return parser

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 
@@ -33,9 +34,9 @@ BOXES = {
 def box_data(
     rows: Sequence[Row], grid_keys: Sequence[str], metric: str
 ) -> tuple[list[str], list[list[float]]]:
-    """The groups' labels and their values of ``metric``: what the box plot draws."""
+    """The groups' labels (their values) and values of ``metric``: what the box plot draws."""
     groups = group_rows(rows, grid_keys)
-    labels = [group_label(grid_keys, g) for g in groups]
+    labels = [group_label(grid_keys, g, keys=False) for g in groups]
     return labels, [values(members, metric) for members in groups.values()]
 
 
@@ -47,8 +48,12 @@ def box_figure(
     fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(labels) + 2.0), 4.5), layout="constrained")
     boxes = ax.boxplot(data, tick_labels=labels, whis=(5.0, 95.0), showfliers=True)
     ax.set_ylabel(BOXES.get(metric, metric))
+    ax.set_xlabel(", ".join(grid_keys) if grid_keys else "all runs")
     ax.set_title(title)
-    ax.tick_params(axis="x", labelrotation=30 if len(labels) > 2 else 0)
+    if len(labels) > 4:
+        ax.tick_params(axis="x", labelrotation=30)
+        for label in ax.get_xticklabels():
+            label.set_horizontalalignment("right")
     ax.grid(axis="y", alpha=0.3)
     return fig, boxes
 
@@ -68,7 +73,11 @@ def heat_figure(summaries: Sequence[GroupSummary], grid_keys: Sequence[str], tit
         ),
         strict=True,
     ):
-        image = ax.imshow(heat_matrix(summaries, grid_keys, metric), origin="lower", aspect="auto")
+        matrix = heat_matrix(summaries, grid_keys, metric)
+        limits = (0.0, 1.0) if metric == "success_rate" else (None, None)
+        image = ax.imshow(matrix, origin="lower", aspect="auto", vmin=limits[0], vmax=limits[1])
+        for (i, j), value in np.ndenumerate(matrix):
+            ax.text(j, i, f"{value:.3g}", ha="center", va="center", color="w", fontsize=8)
         ax.set_xticks(range(len(xs)), [str(x) for x in xs])
         ax.set_yticks(range(len(ys)), [str(y) for y in ys])
         ax.set_xlabel(grid_keys[0])
@@ -86,8 +95,13 @@ def write_figures(
     grid_keys: Sequence[str],
     out: Path,
 ) -> list[Path]:
-    """box_<metric>.png for each of BOXES, heatmap.png if there are two numeric grid keys."""
-    written = []
+    """box_<metric>.png for each of BOXES, heatmap.png if there are two numeric grid keys.
+
+    None without rows.
+    """
+    written: list[Path] = []
+    if not rows:
+        return written
     figures = [(f"box_{m}.png", box_figure(rows, grid_keys, m, f"{name}: {m}")[0]) for m in BOXES]
     if heat_axes(summaries, grid_keys) is not None:
         figures.append(("heatmap.png", heat_figure(summaries, grid_keys, name)))

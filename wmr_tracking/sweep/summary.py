@@ -59,11 +59,15 @@ def _hashable(value: Any) -> Any:
     return tuple(_hashable(v) for v in value) if isinstance(value, list) else value
 
 
-def group_label(grid_keys: Sequence[str], group: tuple[Any, ...]) -> str:
-    """``sim.disturbance_seed=0, fuzzy.enabled=true`` (long values cut), else ``all``."""
+def group_label(grid_keys: Sequence[str], group: tuple[Any, ...], keys: bool = True) -> str:
+    """``sim.disturbance_seed=0, fuzzy.enabled=true`` (long values cut), else ``all``.
+
+    Without ``keys``: the values alone (``0, true``).
+    """
     if not grid_keys:
         return "all"
-    return ", ".join(f"{k}={_text(v)}" for k, v in zip(grid_keys, group, strict=True))
+    pairs = zip(grid_keys, group, strict=True)
+    return ", ".join(f"{k}={_text(v)}" if keys else _text(v) for k, v in pairs)
 
 
 def _listed(value: Any) -> Any:
