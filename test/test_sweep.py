@@ -450,3 +450,27 @@ def test_the_example_sweep_file_builds_every_run() -> None:
         summary.summarize([{**s.overrides, "error": ""} for s in specs], sweep.grid_keys),
         sweep.grid_keys,
     ) is not None  # fmt: skip
+
+
+def test_the_yaml_cache_parses_each_file_once_and_hands_out_copies(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from wmr_tracking import config
+
+    path = tmp_path / "c.yaml"
+    path.write_text("a: [1, 2]\n")
+    parsed: list[object] = []
+    real = yaml.safe_load
+
+    def counted(stream: Any) -> Any:
+        parsed.append(stream)
+        return real(stream)
+
+    monkeypatch.setattr(yaml, "safe_load", counted)
+    with config.yaml_cache():
+        first = config.load_yaml(path)
+        first["a"].append(3)
+        assert config.load_yaml(tmp_path / "." / "c.yaml") == {"a": [1, 2]}
+    assert len(parsed) == 1
+    path.write_text("a: [5]\n")
+    assert config.load_yaml(path) == {"a": [5]} and len(parsed) == 2  # outside: read again

@@ -7,10 +7,13 @@ keys the dataclass does not know. No rclpy here.
 
 from __future__ import annotations
 
+import contextvars
+import copy
 import dataclasses
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -55,13 +58,41 @@ def yaml_error(source: str, err: yaml.YAMLError) -> str:
     return text
 
 
+_PARSED: contextvars.ContextVar[dict[Path, dict[str, Any]] | None] = contextvars.ContextVar(
+    "wmr_tracking_parsed_yaml", default=None
+)
+
+
+@contextmanager
+def yaml_cache() -> Iterator[None]:
+    """While the block runs (in this thread), ``load_yaml`` parses each file once.
+
+    For building many scenarios at once (a sweep: ~20 ms of YAML parsing each); the
+    files must not change meanwhile. Each call still returns a fresh copy.
+    """
+    token = _PARSED.set(_PARSED.get() if _PARSED.get() is not None else {})
+    try:
+        yield
+    finally:
+        _PARSED.reset(token)
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a YAML mapping; an empty file is an empty mapping.
 
     Malformed YAML (or text that is not UTF-8) raises ``ValueError`` naming the file
     and the line, so that every command line can print it as one line.
     """
-    file = Path(path)
+    cache = _PARSED.get()
+    if cache is None:
+        return _read_yaml(Path(path))
+    key = Path(path).resolve()
+    if key not in cache:
+        cache[key] = _read_yaml(Path(path))
+    return copy.deepcopy(cache[key])
+
+
+def _read_yaml(file: Path) -> dict[str, Any]:
     with file.open(encoding="utf-8") as stream:
         try:
             data = yaml.safe_load(stream)

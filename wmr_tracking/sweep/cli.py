@@ -21,6 +21,7 @@ from typing import Any
 
 import yaml
 
+from wmr_tracking.config import yaml_cache
 from wmr_tracking.overrides import metrics_row, scenario_source, scenario_with
 from wmr_tracking.progress import ProgressBar
 from wmr_tracking.scenario import check_output, positive_seconds
@@ -64,11 +65,12 @@ def base_scenario(sweep: Sweep, sweep_file: Path) -> dict[str, Any]:
 def build_all(base: dict[str, Any], specs: Sequence[RunSpec]) -> list[Any]:
     """Every run's scenario, validated (``ValueError`` naming the first bad run)."""
     scenarios = []
-    for spec in specs:
-        try:
-            scenarios.append(scenario_with(base, spec.overrides))
-        except ValueError as err:
-            raise ValueError(f"run {spec.run} {spec.overrides}: {err}") from None
+    with yaml_cache():
+        for spec in specs:
+            try:
+                scenarios.append(scenario_with(base, spec.overrides))
+            except ValueError as err:
+                raise ValueError(f"run {spec.run} {spec.overrides}: {err}") from None
     return scenarios
 
 

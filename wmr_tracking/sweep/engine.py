@@ -19,6 +19,7 @@ from types import ModuleType
 from typing import Any, Protocol
 
 from wmr_tracking.composition import Scenario
+from wmr_tracking.config import yaml_cache
 from wmr_tracking.headless import run
 from wmr_tracking.overrides import metrics_row, scenario_with
 from wmr_tracking.scenario import run_metrics
@@ -85,11 +86,12 @@ def run_chunk(
     ``engine`` is ``scalar`` (one run after the other) or ``batched`` (all at once,
     ``wmr_tracking.batch.run_batch``), as ``resolve_engine`` chose it.
     """
-    if engine == "batched":
-        return _batched(base, t_end, specs)
-    if engine != "scalar":
+    if engine not in ("scalar", "batched"):
         raise ValueError(f"engine must be scalar or batched, got {engine!r}")
-    return [run_one(base, t_end, s) for s in specs]
+    with yaml_cache():  # config/ is read once per chunk, not once per run
+        if engine == "batched":
+            return _batched(base, t_end, specs)
+        return [run_one(base, t_end, s) for s in specs]
 
 
 def resolve_engine(name: str, scenarios: Sequence[Scenario]) -> str:
