@@ -26,7 +26,9 @@ PURE = (
     "wmr_fcmac.controller", "wmr_fcmac.options",
     "wmr_sim.dynamics", "wmr_sim.realtime", "wmr_sim.options",
     "wmr_tracking.nodes", "wmr_tracking.composition", "wmr_tracking.headless",
-    "wmr_tracking.metrics", "wmr_tracking.scenario",
+    "wmr_tracking.metrics", "wmr_tracking.scenario", "wmr_tracking.progress",
+    "wmr_tracking.sweep.spec", "wmr_tracking.sweep.engine", "wmr_tracking.sweep.results",
+    "wmr_tracking.sweep.summary", "wmr_tracking.sweep.cli",
 )  # fmt: skip
 
 

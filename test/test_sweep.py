@@ -474,3 +474,45 @@ def test_the_yaml_cache_parses_each_file_once_and_hands_out_copies(
     assert len(parsed) == 1
     path.write_text("a: [5]\n")
     assert config.load_yaml(path) == {"a": [5]} and len(parsed) == 2  # outside: read again
+
+
+class _FakeBackend:
+    """Chunks 'run' at once; a chunk holding run 'lost' fails as a dead worker would."""
+
+    slots = 2
+
+    def __init__(self) -> None:
+        self.submitted: list[list[str]] = []
+
+    def submit(self, chunk: list[Any]) -> Any:
+        import concurrent.futures as cf
+
+        self.submitted.append([s.run for s in chunk])
+        future: cf.Future[list[engine.RunResult]] = cf.Future()
+        if any(s.run == "lost" for s in chunk):
+            future.set_exception(RuntimeError("worker died"))
+        else:
+            future.set_result([engine.RunResult(s.run, s.overrides) for s in chunk])
+        return future
+
+    def close(self, abandon: bool = False) -> None:
+        pass
+
+
+def test_a_lost_chunk_is_counted_and_a_stop_ends_the_sweep_early() -> None:
+    from wmr_tracking.sweep.spec import RunSpec
+
+    specs = [RunSpec(name, i, {}, ()) for i, name in enumerate(["a", "b", "lost", "c", "d"])]
+    seen: list[str] = []
+    outcome = engine.execute(_FakeBackend(), engine.chunks(specs, 2), lambda r: seen.append(r.run))
+    assert seen == ["a", "b", "d"] and outcome.done == 3 and not outcome.stopped
+    assert [([s.run for s in chunk], why) for chunk, why in outcome.lost] == [
+        (["lost", "c"], "RuntimeError: worker died")
+    ]
+    # a stop: the chunks in flight (slots = 2) end, no other starts
+    results: list[engine.RunResult] = []
+    backend = _FakeBackend()
+    outcome = engine.execute(
+        backend, engine.chunks(specs, 1), results.append, lambda: bool(results)
+    )
+    assert outcome.stopped and outcome.done == 2 and backend.submitted == [["a"], ["b"]]
