@@ -516,3 +516,24 @@ def test_a_lost_chunk_is_counted_and_a_stop_ends_the_sweep_early() -> None:
         backend, engine.chunks(specs, 1), results.append, lambda: bool(results)
     )
     assert outcome.stopped and outcome.done == 2 and backend.submitted == [["a"], ["b"]]
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("grid: {sim.disturbance_seed: [0, 1}\n", r"sweep.yaml:1:\d+: invalid YAML: expected ','"),
+        ("- 1\n", r"expected a mapping at the top level, got list"),
+        ("", r"scenario \(a name or a file\) is required"),
+    ],
+)
+def test_a_file_that_is_no_sweep_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, match: str
+) -> None:
+    (tmp_path / "sweep.yaml").write_text(text)
+    assert cli.main([str(tmp_path / "sweep.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(match, err), err
+    assert cli.main([str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.endswith(
+        "none.yaml: cannot read it (No such file or directory)\n"
+    )

@@ -19,9 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from wmr_tracking.config import yaml_cache
+from wmr_tracking.config import parse_yaml, yaml_cache
 from wmr_tracking.overrides import metrics_row, scenario_source, scenario_with
 from wmr_tracking.progress import ProgressBar
 from wmr_tracking.scenario import check_output, positive_seconds
@@ -47,11 +45,7 @@ def load_sweep(path: Path) -> Sweep:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise ValueError(f"{path}: cannot read it ({err.strerror or err})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f"{path}: not YAML ({' '.join(str(err).split())})") from None
-    return parse_sweep(data, str(path), default_name=path.stem)
+    return parse_sweep(parse_yaml(text, str(path)), str(path), default_name=path.stem)
 
 
 def base_scenario(sweep: Sweep, sweep_file: Path) -> dict[str, Any]:
@@ -151,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.dask:
             backend = engine.DaskCluster(args.dask, task_args, args.connect_timeout)
     except (FileNotFoundError, ValueError) as err:
-        print(f"sweep: {err}", file=sys.stderr)
+        print(f"sweep: {' | '.join(str(err).splitlines())}", file=sys.stderr)  # one line
         return 2
     todo = [s for s in specs if s.run not in done]
     if backend is None:
