@@ -240,12 +240,17 @@ def test_sequential_workers_and_dask_write_the_same_rows_as_the_runner_alone(
 ) -> None:
     from distributed import LocalCluster
 
-    assert _sweep(tmp_path, ["--workers", "1"], out="seq") == 0
-    assert _sweep(tmp_path, ["--workers", "2", "--chunk-size", "1"], out="pool") == 0
+    # the scalar engine: the runner's own loop (the batched one agrees to ~1e-13, not ==)
+    assert _sweep(tmp_path, ["--workers", "1", "--engine", "scalar"], out="seq") == 0
+    assert (
+        _sweep(tmp_path, ["--workers", "2", "--chunk-size", "1", "--engine", "scalar"], out="pool")
+        == 0
+    )
     with LocalCluster(
         n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
     ) as cluster:
-        assert _sweep(tmp_path, ["--dask", cluster.scheduler_address], out="dask") == 0
+        address = cluster.scheduler_address
+        assert _sweep(tmp_path, ["--dask", address, "--engine", "scalar"], out="dask") == 0
     capsys.readouterr()
     text = (tmp_path / "seq/results.csv").read_text()
     assert (tmp_path / "pool/results.csv").read_text() == text
@@ -537,3 +542,48 @@ def test_a_file_that_is_no_sweep_is_one_line(
     assert capsys.readouterr().err.endswith(
         "none.yaml: cannot read it (No such file or directory)\n"
     )
+
+
+def test_the_batched_engine_is_wired_through_batch_run_batch_and_supports(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import types
+
+    from wmr_tracking.headless import run
+    from wmr_tracking.scenario import run_metrics
+
+    calls: list[int] = []
+
+    def run_batch(scenarios: list[Any], t_end: float | None) -> list[dict[str, Any]]:
+        calls.append(len(scenarios))
+        if any(s.sim.disturbance_seed == 9 for s in scenarios):
+            raise RuntimeError("the batch fails")
+        return [run_metrics(run(s, t_end)) for s in scenarios]
+
+    def supports(scenario: Any) -> str | None:
+        return "no sgn here" if scenario.fcmac.robust == "sgn" else None
+
+    fake = types.SimpleNamespace(run_batch=run_batch, supports=supports)
+    monkeypatch.setattr(engine, "batch_module", lambda: fake)
+    data = {**SMALL, "random": None, "grid": {"sim.disturbance_seed": [0, 1, 9]}}
+    assert _sweep(tmp_path, ["--workers", "1", "--engine", "auto", "--chunk-size", "2"], data) == 0
+    assert calls == [2, 1]  # two chunks; the second, failing, batch ran each run alone
+    rows = _rows(tmp_path / "out/results.csv")
+    assert [r["error"] for r in rows] == ["", "", ""] and rows[2]["sim.disturbance_seed"] == 9
+    alone = _sweep(tmp_path, ["--workers", "1", "--engine", "scalar"], data, out="scalar")
+    assert (
+        alone == 0
+        and (tmp_path / "scalar/results.csv").read_text()
+        == (tmp_path / "out/results.csv").read_text()
+    )
+    sgn = {**data, "grid": {"fcmac.robust": ["sat", "sgn"]}}
+    assert (
+        engine.resolve_engine(
+            "auto",
+            cli.build_all(cli.base_scenario(parse_sweep(sgn), tmp_path), expand(parse_sweep(sgn))),
+        )
+        == "scalar"
+    )
+    capsys.readouterr()
+    assert _sweep(tmp_path, ["--engine", "batched"], sgn, out="sgn") == 2
+    assert capsys.readouterr().err == "sweep: --engine batched: no sgn here\n"
