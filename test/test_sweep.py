@@ -70,6 +70,7 @@ def test_the_grid_is_crossed_with_the_same_seeded_draws_for_every_point() -> Non
             "count": 4,
             "seed": 7,
             "uniform": {"sim.initial_pose.0": [-9.0, -6.0]},
+            "integers": {"sim.disturbance_amplitude": [5, 6]},
             "choice": {"fcmac.robust": ["sat", "sgn"]},
         },
     }
@@ -77,14 +78,23 @@ def test_the_grid_is_crossed_with_the_same_seeded_draws_for_every_point() -> Non
     specs = expand(sweep, "shared")
     assert sweep.size == len(specs) == 3 * 2 * 4
     assert sweep.keys == (
-        "sim.disturbance_seed", "fuzzy.enabled", "sim.initial_pose.0", "fcmac.robust",
+        "sim.disturbance_seed", "fuzzy.enabled", "sim.initial_pose.0",
+        "sim.disturbance_amplitude", "fcmac.robust",
     )  # fmt: skip
     # the draws are numpy's, in order: per draw the uniform keys, then the choices
     rng = np.random.default_rng(7)
     draws: list[dict[str, Any]] = []
     for _ in range(4):
         x = float(rng.uniform(-9.0, -6.0))
-        draws.append({"sim.initial_pose.0": x, "fcmac.robust": ["sat", "sgn"][rng.integers(2)]})
+        amplitude = int(rng.integers(5, 7))
+        robust = ["sat", "sgn"][rng.integers(2)]
+        draws.append(
+            {
+                "sim.initial_pose.0": x,
+                "sim.disturbance_amplitude": amplitude,
+                "fcmac.robust": robust,
+            }
+        )
     expected = [
         {"sim.disturbance_seed": seed, "fuzzy.enabled": on, **draw}
         for seed in (0, 1, 2) for on in (True, False) for draw in draws
@@ -151,6 +161,9 @@ def test_the_number_of_runs_is_the_product_of_the_sizes(sizes: list[int], count:
         (_drawing(uniform={"a.b": [0, "x"]}), r"got \[0, 'x'\]"),
         (_drawing(uniform={"a.b": [0, math.inf]}), r"finite"),
         (_drawing(choice={"a.b": []}), r"random.choice.a.b must be a non-empty list"),
+        (_drawing(integers={"a.b": [2, 1]}), r"random.integers.a.b must be \[low, high\] with int"),
+        (_drawing(integers={"a.b": [0.5, 1]}), r"integers low <= high, got \[0.5, 1\]"),
+        (_drawing(uniform={"a.b": [0, 1]}, choice={"a.b": [1]}), r"'a.b' is drawn twice"),
         (_drawing(uniform={"sim.disturbance_seed": [0, 1]}), r"'sim.disturbance_seed' is both in"),
     ],
 )  # fmt: skip

@@ -9,7 +9,7 @@ dotted keys, see ``wmr_tracking.overrides``) and optional seeded ``random`` draw
     t_end: 40
     grid: {sim.disturbance_seed: [0, 1, 2, 3], fuzzy.enabled: [true, false]}
     random: {count: 20, seed: 7, uniform: {sim.initial_pose.0: [-9.0, -6.0]},
-             choice: {fcmac.robust: [sat, sgn]}}
+             integers: {sim.disturbance_seed: [0, 999]}, choice: {fcmac.robust: [sat, sgn]}}
 
 A run is (base, t_end, overrides) alone; its id is its index in expansion order and a
 short hash of those, so a resumed sweep recognises the runs it already has.
@@ -28,26 +28,27 @@ from typing import Any
 import numpy as np
 
 SWEEP_KEYS = ("name", "scenario", "t_end", "grid", "random")
-RANDOM_KEYS = ("count", "seed", "uniform", "choice")
+RANDOM_KEYS = ("count", "seed", "uniform", "integers", "choice")
 
 
 @dataclass(frozen=True)
 class RandomDraws:
     """``count`` seeded draws (``numpy.random.default_rng(seed)``).
 
-    Per draw: each ``uniform`` key's value in [low, high), then each ``choice`` key's
-    value from its list.
+    Per draw: each ``uniform`` key's value in [low, high), each ``integers`` key's in
+    low..high (both included), then each ``choice`` key's value from its list.
     """
 
     count: int
     seed: int
     uniform: Mapping[str, tuple[float, float]]
+    integers: Mapping[str, tuple[int, int]]
     choice: Mapping[str, tuple[Any, ...]]
 
     @property
     def keys(self) -> tuple[str, ...]:
-        """The drawn dotted keys, uniform ones first."""
-        return (*self.uniform, *self.choice)
+        """The drawn dotted keys: uniform, integers, choice."""
+        return (*self.uniform, *self.integers, *self.choice)
 
     def draws(self) -> list[dict[str, Any]]:
         """The ``count`` draws, each a mapping dotted key -> value, in order."""
@@ -57,6 +58,8 @@ class RandomDraws:
             draw: dict[str, Any] = {}
             for key, (low, high) in self.uniform.items():
                 draw[key] = float(rng.uniform(low, high))
+            for key, (first, last) in self.integers.items():
+                draw[key] = int(rng.integers(first, last, endpoint=True))
             for key, values in self.choice.items():
                 draw[key] = values[int(rng.integers(len(values)))]
             out.append(draw)
@@ -145,16 +148,28 @@ def _random(value: Any, source: str) -> RandomDraws | None:
                 f"got {bounds!r}"
             )
         uniform[key] = (float(bounds[0]), float(bounds[1]))
+    integers: dict[str, tuple[int, int]] = {}
+    for key, bounds in _mapping(data.get("integers"), "random.integers", source).items():
+        ok = isinstance(bounds, list) and len(bounds) == 2
+        if not ok or not all(isinstance(b, int) and not isinstance(b, bool) for b in bounds):
+            ok = False
+        if not ok or not bounds[0] <= bounds[1]:
+            raise ValueError(
+                f"{source}: random.integers.{key} must be [low, high] with integers low <= high, "
+                f"got {bounds!r}"
+            )
+        integers[key] = (bounds[0], bounds[1])
     choice = {
         key: _values(values, f"random.choice.{key}", source)
         for key, values in _mapping(data.get("choice"), "random.choice", source).items()
     }
-    both = set(uniform) & set(choice)
-    if both:
-        raise ValueError(f"{source}: random: {sorted(both)[0]!r} is both uniform and choice")
-    if not uniform and not choice:
-        raise ValueError(f"{source}: random draws nothing: give uniform or choice keys")
-    return RandomDraws(count=count, seed=seed, uniform=uniform, choice=choice)
+    keys = [*uniform, *integers, *choice]
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise ValueError(f"{source}: random: {twice[0]!r} is drawn twice (uniform/integers/choice)")
+    if not keys:
+        raise ValueError(f"{source}: random draws nothing: give uniform, integers or choice keys")
+    return RandomDraws(count=count, seed=seed, uniform=uniform, integers=integers, choice=choice)
 
 
 def parse_sweep(data: Any, source: str = "sweep", default_name: str = "sweep") -> Sweep:
