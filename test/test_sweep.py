@@ -313,7 +313,8 @@ def test_a_failing_run_is_a_row_with_its_error(
 def test_resume_runs_only_the_missing_runs(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    assert _sweep(tmp_path, ["--workers", "1"]) == 0
+    scalar = ["--workers", "1", "--engine", "scalar"]  # run_one is the scalar engine's
+    assert _sweep(tmp_path, scalar) == 0
     path = tmp_path / "out/results.csv"
     full = path.read_text()
     lines = full.splitlines(keepends=True)
@@ -326,13 +327,13 @@ def test_resume_runs_only_the_missing_runs(
         return real(base, t_end, spec)
 
     monkeypatch.setattr(engine, "run_one", counted)
-    assert _sweep(tmp_path, ["--workers", "1", "--resume"]) == 0
+    assert _sweep(tmp_path, [*scalar, "--resume"]) == 0
     assert "4 runs, 1 already done, 3 run now" in capsys.readouterr().out
     assert ran == [line.split(",")[0] for line in (lines[1], lines[2], lines[4])]
     assert path.read_text() == full  # in run order, the same rows
     # nothing left to run
     ran.clear()
-    assert _sweep(tmp_path, ["--workers", "1", "--resume"]) == 0
+    assert _sweep(tmp_path, [*scalar, "--resume"]) == 0
     assert ran == []
     assert path.read_text() == full
     # without --resume, or from another sweep (another t_end: other runs), it refuses
@@ -600,3 +601,57 @@ def test_the_batched_engine_is_wired_through_batch_run_batch_and_supports(
     capsys.readouterr()
     assert _sweep(tmp_path, ["--engine", "batched"], sgn, out="sgn") == 2
     assert capsys.readouterr().err == "sweep: --engine batched: no sgn here\n"
+
+
+def test_variants_are_the_first_grid_axis_and_apply_their_overrides() -> None:
+    sweep = parse_sweep(
+        {
+            "scenario": "fig9_a",
+            "grid": {"sim.disturbance_seed": [0, 1]},
+            "variants": {
+                "paper": {},
+                "kanayama+pi": {"fuzzy.controller": "kanayama", "fcmac.controller": "pi"},
+            },
+        }
+    )
+    specs = expand(sweep)
+    assert sweep.size == len(specs) == 4
+    assert sweep.keys == ("variant", "sim.disturbance_seed")
+    assert [s.group for s in specs] == [
+        ("paper", 0), ("paper", 1), ("kanayama+pi", 0), ("kanayama+pi", 1)
+    ]  # fmt: skip
+    assert specs[3].columns == {"variant": "kanayama+pi", "sim.disturbance_seed": 1}
+    assert specs[3].overrides == {
+        "fuzzy.controller": "kanayama", "fcmac.controller": "pi", "sim.disturbance_seed": 1
+    }  # fmt: skip
+    assert specs[0].overrides == {"sim.disturbance_seed": 0}
+    assert len({s.run for s in specs}) == 4
+
+
+@pytest.mark.parametrize(
+    ("variants", "match"),
+    [
+        ({}, r"variants is empty"),
+        ({"a": {"sim.disturbance_seed": 3}}, r"variants\.a: 'sim\.disturbance_seed' is also in"),
+        ({"a": [1]}, r"variants\.a must be a mapping"),
+    ],
+)
+def test_bad_variants_name_themselves(variants: object, match: str) -> None:
+    data = {"scenario": "fig9_a", "grid": {"sim.disturbance_seed": [0]}, "variants": variants}
+    with pytest.raises(ValueError, match=match):
+        parse_sweep(data)
+
+
+def test_a_variant_sweep_writes_the_label_and_runs_the_variant(tmp_path: Path) -> None:
+    path = tmp_path / "v.yaml"
+    path.write_text(
+        "scenario: fig9_a\nt_end: 0.5\ngrid: {sim.disturbance_seed: [2]}\n"
+        "variants: {paper: {}, kanayama+pi: {fuzzy.controller: kanayama, "
+        "fcmac.controller: pi}}\n",
+        encoding="utf-8",
+    )
+    assert cli.main([str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    _, rows = results.read_rows(tmp_path / "out" / "results.csv")
+    assert [r["variant"] for r in rows] == ["paper", "kanayama+pi"]
+    assert [r["kinematic_controller"] for r in rows] == ["fuzzy", "kanayama"]
+    assert [r["dynamic_controller"] for r in rows] == ["fcmac", "pi"]

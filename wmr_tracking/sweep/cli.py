@@ -106,7 +106,10 @@ def _parser() -> argparse.ArgumentParser:
         help="stop each run after this many seconds (default: the sweep file's t_end)",
     )
     parser.add_argument(
-        "--engine", choices=engine.ENGINES, default="scalar", help="how runs are computed"
+        "--engine",
+        choices=engine.ENGINES,
+        default="auto",
+        help="how runs are computed (auto: batched where it can run every scenario)",
     )
     parser.add_argument(
         "--chunk-size", type=positive_int, metavar="N", help="runs per task (default: auto)"

@@ -30,7 +30,10 @@ ENGINES = ("scalar", "batched", "auto")
 
 @dataclass(frozen=True)
 class RunResult:
-    """A run's flat metrics (``metrics_row``), or its error (then ``metrics`` is empty)."""
+    """A run's flat metrics (``metrics_row``), or its error (then ``metrics`` is empty).
+
+    ``overrides`` are the run's swept columns (``RunSpec.columns``).
+    """
 
     run: str
     overrides: dict[str, Any]
@@ -47,9 +50,9 @@ def run_one(base: Mapping[str, Any], t_end: float | None, spec: RunSpec) -> RunR
     """One run on the scalar loop (``headless.run``), as ``python -m wmr_tracking.scenario``."""
     try:
         log = run(scenario_with(base, spec.overrides), t_end)
-        return RunResult(spec.run, spec.overrides, metrics_row(run_metrics(log)))
+        return RunResult(spec.run, spec.columns, metrics_row(run_metrics(log)))
     except Exception as err:  # a failed run is a row, not a lost sweep
-        return RunResult(spec.run, spec.overrides, error=error_text(err))
+        return RunResult(spec.run, spec.columns, error=error_text(err))
 
 
 def batch_module() -> ModuleType | None:
@@ -74,7 +77,7 @@ def _batched(
     except Exception:  # each run alone, so that the failing one gets its own error
         return [run_one(base, t_end, s) for s in specs]
     return [
-        RunResult(s.run, s.overrides, metrics_row(m)) for s, m in zip(specs, results, strict=True)
+        RunResult(s.run, s.columns, metrics_row(m)) for s, m in zip(specs, results, strict=True)
     ]
 
 

@@ -93,7 +93,7 @@ def done_runs(path: Path, header: Sequence[str], specs: Sequence[RunSpec]) -> se
     for row in rows:
         spec = by_id.get(row["run"])
         same = spec is not None and all(
-            row[key] == encode(value) for key, value in spec.overrides.items()
+            row[key] == encode(value) for key, value in spec.columns.items()
         )
         if not same:
             raise ValueError(

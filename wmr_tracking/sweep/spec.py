@@ -10,6 +10,12 @@ dotted keys, see ``wmr_tracking.overrides``) and optional seeded ``random`` draw
     grid: {sim.disturbance_seed: [0, 1, 2, 3], fuzzy.enabled: [true, false]}
     random: {count: 20, seed: 7, uniform: {sim.initial_pose.0: [-9.0, -6.0]},
              integers: {sim.disturbance_seed: [0, 999]}, choice: {fcmac.robust: [sat, sgn]}}
+    variants:              # optional: named sets of overrides, crossed with the grid
+      fuzzy+fcmac: {}
+      kanayama+pi: {fuzzy.controller: kanayama, fcmac.controller: pi}
+
+Variants are the first axis of the grid, as the column ``variant`` (their label); their
+overrides are applied under the grid's and the draws' (a key may not be in two of them).
 
 A run is (base, t_end, overrides) alone; its id is its index in expansion order and a
 short hash of those, so a resumed sweep recognises the runs it already has.
@@ -17,6 +23,7 @@ short hash of those, so a resumed sweep recognises the runs it already has.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -27,7 +34,9 @@ from typing import Any
 
 import numpy as np
 
-SWEEP_KEYS = ("name", "scenario", "t_end", "grid", "random")
+SWEEP_KEYS = ("name", "scenario", "t_end", "grid", "random", "variants")
+VARIANT = "variant"
+"""The column (and grid axis) that holds a run's variant label."""
 RANDOM_KEYS = ("count", "seed", "uniform", "integers", "choice")
 
 
@@ -75,32 +84,43 @@ class Sweep:
     t_end: float | None
     grid: Mapping[str, tuple[Any, ...]]
     random: RandomDraws | None
+    variants: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     @property
     def grid_keys(self) -> tuple[str, ...]:
-        """The grid's dotted keys: the ones that define a group."""
-        return tuple(self.grid)
+        """The keys that define a group: ``variant`` (if any variants), then the grid's."""
+        return ((VARIANT,) if self.variants else ()) + tuple(self.grid)
 
     @property
     def keys(self) -> tuple[str, ...]:
-        """Every swept dotted key: the grid's, then the drawn ones."""
-        return (*self.grid, *(self.random.keys if self.random else ()))
+        """Every swept column: ``variant``, the grid's dotted keys, then the drawn ones."""
+        return (*self.grid_keys, *(self.random.keys if self.random else ()))
 
     @property
     def size(self) -> int:
         """The number of runs."""
-        points = math.prod(len(v) for v in self.grid.values())
+        points = math.prod(len(v) for v in self.grid.values()) * max(1, len(self.variants))
         return points * (self.random.count if self.random else 1)
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep: its id, index, dotted overrides and group (the grid's values)."""
+    """One run of a sweep: its id, index, dotted overrides and group (the grid's values).
+
+    ``values`` are its swept columns (``variant``'s label, the grid's and the draws'
+    values); ``overrides`` what the run applies (the variant's overrides expanded).
+    """
 
     run: str
     index: int
     overrides: dict[str, Any]
     group: tuple[Any, ...]
+    values: dict[str, Any] | None = None
+
+    @property
+    def columns(self) -> dict[str, Any]:
+        """The values of the swept columns (``overrides`` when there are no variants)."""
+        return self.overrides if self.values is None else self.values
 
 
 def _is_number(value: Any) -> bool:
@@ -201,6 +221,14 @@ def parse_sweep(data: Any, source: str = "sweep", default_name: str = "sweep") -
         twice = [k for k in random.keys if k in grid]
         if twice:
             raise ValueError(f"{source}: {twice[0]!r} is both in grid and in random")
+    variants = _variants(data.get("variants"), source)
+    swept = set(grid) | set(random.keys if random else ())
+    for label, overrides in variants.items():
+        twice = sorted(swept & set(overrides))
+        if twice:
+            raise ValueError(f"{source}: variants.{label}: {twice[0]!r} is also in grid or random")
+    if VARIANT in swept:
+        raise ValueError(f"{source}: {VARIANT!r} is not a dotted key (use variants:)")
     if not grid and random is None:
         raise ValueError(f"{source}: the grid is empty and there are no random draws: no runs")
     return Sweep(
@@ -209,7 +237,17 @@ def parse_sweep(data: Any, source: str = "sweep", default_name: str = "sweep") -
         t_end=None if t_end is None else float(t_end),
         grid=grid,
         random=random,
+        variants=variants,
     )
+
+
+def _variants(value: Any, source: str) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for label, overrides in _mapping(value, "variants", source).items():
+        out[label] = dict(_mapping(overrides, f"variants.{label}", source))
+    if value is not None and not out:
+        raise ValueError(f"{source}: variants is empty: give at least one, or leave it out")
+    return out
 
 
 def fingerprint(base: Mapping[str, Any], t_end: float | None) -> str:
@@ -225,16 +263,24 @@ def run_id(index: int, total: int, overrides: Mapping[str, Any], shared: str) ->
 
 
 def expand(sweep: Sweep, shared: str = "") -> list[RunSpec]:
-    """The sweep's runs: grid points in order (last key fastest), each with every draw."""
-    points = list(itertools.product(*sweep.grid.values()))
+    """The sweep's runs: grid points in order (last key fastest), each with every draw.
+
+    With variants, the variant is the first (slowest) axis of the grid.
+    """
+    labels: list[str | None] = list(sweep.variants) or [None]
+    points = list(itertools.product(labels, *sweep.grid.values()))
     draws = sweep.random.draws() if sweep.random else [{}]
     total = len(points) * len(draws)
     specs: list[RunSpec] = []
-    for point in points:
+    for label, *point in points:
+        head = {} if label is None else {VARIANT: label}
+        group = (*head.values(), *point)
         for draw in draws:
-            overrides = {**dict(zip(sweep.grid, point, strict=True)), **draw}
+            values = {**head, **dict(zip(sweep.grid, point, strict=True)), **draw}
+            swept = {k: v for k, v in values.items() if k != VARIANT}
+            overrides = {**(sweep.variants[label] if label is not None else {}), **swept}
             index = len(specs)
             specs.append(
-                RunSpec(run_id(index, total, overrides, shared), index, overrides, tuple(point))
+                RunSpec(run_id(index, total, overrides, shared), index, overrides, group, values)
             )
     return specs
