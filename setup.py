@@ -26,6 +26,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/tune", glob("config/tune/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"lib/{PACKAGE}", EXECUTABLES),
     ],
