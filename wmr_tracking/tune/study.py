@@ -124,6 +124,10 @@ def run_trial(study: optuna.Study, spec: TuneSpec, evaluate: Evaluate = evaluate
     except (ValueError, ArithmeticError) as err:
         trial.set_user_attr("error", f"run failed: {type(err).__name__}: {err}")
         return study.tell(trial, state=TrialState.FAIL)
+    except BaseException as err:  # a bug: the trial is not left RUNNING in the storage
+        trial.set_user_attr("error", f"crashed: {type(err).__name__}: {err}")
+        study.tell(trial, state=TrialState.FAIL)
+        raise
     trial.set_user_attr(
         "runs", [{"label": r.label, **row} for r, row in zip(runs, rows, strict=True)]
     )
