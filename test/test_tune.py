@@ -168,6 +168,10 @@ def test_a_seeded_sequential_run_reproduces_and_a_second_run_resumes(tmp_path: P
     assert resumed[:3] == first
     drawn = {r["fcmac.gains.0.0"] for r in first}
     assert not {r["fcmac.gains.0.0"] for r in resumed[3:]} & drawn  # new points, not the first
+    # --trials 0 only writes the report
+    (tmp_path / "a" / "trials.csv").unlink()
+    assert tune(path, tmp_path / "a", 0) == 0
+    assert trials_csv(tmp_path / "a") == resumed
 
 
 def test_best_yaml_is_the_best_trials_scenario_and_runs_to_its_metrics(

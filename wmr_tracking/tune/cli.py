@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from wmr_tracking.scenario import check_output
@@ -30,15 +31,19 @@ wmr_tracking.tune.study.optimize with one storage URL). Writes OUT/trials.csv an
 OUT/best.yaml, a scenario file: python -m wmr_tracking.scenario OUT/best.yaml."""
 
 
-def positive_int(text: str) -> int:
-    """The type of ``--trials`` and ``--workers``: an integer >= 1 (for argparse)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+def count(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+
+    return parse
 
 
 def parser() -> argparse.ArgumentParser:
@@ -50,12 +55,14 @@ def parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("tune_file", metavar="TUNE", help="tune file, or a name in config/tune")
-    p.add_argument("--trials", type=positive_int, required=True, help="new trials to run")
+    p.add_argument(
+        "--trials", type=count(0), required=True, help="new trials to run (0: only the report)"
+    )
     p.add_argument("--storage", help="Optuna storage URL (default: sqlite:///OUT/NAME.db)")
     p.add_argument("--out", type=Path, help="output directory (default: tune/NAME)")
     p.add_argument(
         "--workers",
-        type=positive_int,
+        type=count(1),
         default=1,
         help="processes sharing the study, the trials split among them (default 1; "
         "only a sequential run reproduces exactly)",

@@ -14,11 +14,13 @@ import csv
 import json
 import math
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
 import optuna
+import sqlalchemy.exc
 import yaml
 from optuna.distributions import (
     BaseDistribution,
@@ -89,11 +91,20 @@ def open_study(spec: TuneSpec, storage: str, worker: int = 0) -> optuna.Study:
     made from a different tune file.
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    store = open_storage(storage)
     identity = json.dumps(spec.identity(), sort_keys=True)
-    study = optuna.create_study(
-        storage=store, study_name=spec.name, direction="minimize", load_if_exists=True
-    )
+    for attempt in range(3):
+        try:
+            study = optuna.create_study(
+                storage=open_storage(storage),
+                study_name=spec.name,
+                direction="minimize",
+                load_if_exists=True,
+            )
+            break
+        except sqlalchemy.exc.IntegrityError:  # another process made the tables just now
+            if attempt == 2:
+                raise
+            time.sleep(0.5)
     known = study.user_attrs.get(SPEC_ATTR)
     if known is None:
         study.set_user_attr(SPEC_ATTR, identity)
