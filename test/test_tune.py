@@ -178,7 +178,8 @@ def test_best_yaml_is_the_best_trials_scenario_and_runs_to_its_metrics(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
-    assert tune(tune_file(tmp_path), out, 3) == 0
+    # the scalar engine: the runner's own loop (the batched one agrees to ~1e-13, not ==)
+    assert tune(tune_file(tmp_path), out, 3, "--engine", "scalar") == 0
     table = capsys.readouterr().out
     study = optuna.load_study(study_name="t", storage=f"sqlite:///{out / 't.db'}")
     best = study.best_trial

@@ -10,6 +10,7 @@ Installed as the executable ``tune`` (``ros2 run wmr_tracking tune case_III_gain
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from pathlib import Path
 
 from wmr_tracking.scenario import check_output
 from wmr_tracking.signals import StopRequest, blocked, stop_on_signals
+from wmr_tracking.sweep.engine import ENGINES
 
 PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 """Where ``wmr_tracking`` is imported from: the workers import the same one."""
@@ -67,6 +69,12 @@ def parser() -> argparse.ArgumentParser:
         help="processes sharing the study, the trials split among them (default 1; "
         "only a sequential run reproduces exactly)",
     )
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="auto",
+        help="how runs are computed, as sweep's (auto: batched where it can run every scenario)",
+    )
     p.add_argument("--worker-index", type=int, default=0, help=argparse.SUPPRESS)
     return p
 
@@ -97,13 +105,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tune: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
     with stop_on_signals() as stop:
+        evaluate = functools.partial(tune_study.evaluate, engine=args.engine)
         if args.worker_index:  # one of --workers' processes: its trials, no report
-            tune_study.optimize(spec, study, args.trials, worker=args.worker_index, stop=stop)
+            tune_study.optimize(
+                spec, study, args.trials, worker=args.worker_index, stop=stop, evaluate=evaluate
+            )
             return 0
         print(f"tune: objective = {spec.objective.describe()}", file=sys.stderr)
         shares = split(args.trials, args.workers)
         children = _start_workers(args, storage, out, shares[1:])
-        tune_study.optimize(spec, study, shares[0], stop=stop)
+        tune_study.optimize(spec, study, shares[0], stop=stop, evaluate=evaluate)
         failed = _wait(children, stop)
         csv_path = out / "trials.csv"
         tune_study.write_trials_csv(study, spec, csv_path)
@@ -130,7 +141,7 @@ def _start_workers(
             continue
         command = [sys.executable, "-m", "wmr_tracking.tune", str(args.tune_file),
                    "--trials", str(share), "--storage", storage, "--out", str(out),
-                   "--worker-index", str(index)]  # fmt: skip
+                   "--engine", args.engine, "--worker-index", str(index)]  # fmt: skip
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, (PACKAGE_ROOT, env.get("PYTHONPATH"))))
         with blocked():  # a signal before the child's handler is in place stays pending

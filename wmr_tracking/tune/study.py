@@ -43,14 +43,23 @@ WORKER_SEED_STRIDE = 1_000_003
 """Worker i of a ``--workers`` run seeds its sampler ``seed + done + i * stride``."""
 
 
-def evaluate(scenarios: Sequence[Scenario], t_end: float | None) -> list[dict[str, Any]]:
+def evaluate(
+    scenarios: Sequence[Scenario], t_end: float | None, engine: str = "scalar"
+) -> list[dict[str, Any]]:
     """Each scenario's metrics row (``metrics_row`` of the runner's JSON), run to ``t_end``.
 
-    The scalar headless loop, one run after the other. The one place a trial runs
-    scenarios: a batched loop that returns the same rows can replace it.
+    ``engine`` as the sweep's ``--engine``: ``scalar`` (the headless loop, one run after
+    the other), ``batched`` (``wmr_tracking.batch``, equal to it to about 1e-13) or
+    ``auto`` (batched where it can run every scenario). The one place a trial runs.
     """
-    from wmr_tracking.headless import run
     from wmr_tracking.overrides import metrics_row
+    from wmr_tracking.sweep.engine import resolve_engine
+
+    if resolve_engine(engine, scenarios) == "batched":
+        from wmr_tracking.batch import run_batch
+
+        return [metrics_row(m) for m in run_batch(scenarios, t_end)]
+    from wmr_tracking.headless import run
     from wmr_tracking.scenario import run_metrics
 
     return [metrics_row(run_metrics(run(s, t_end))) for s in scenarios]
