@@ -45,7 +45,7 @@ def _drawing(**keys: Any) -> dict[str, Any]:
 
 
 def _write(path: Path, data: Any) -> Path:
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return path
 
 
@@ -655,3 +655,20 @@ def test_a_variant_sweep_writes_the_label_and_runs_the_variant(tmp_path: Path) -
     assert [r["variant"] for r in rows] == ["paper", "kanayama+pi"]
     assert [r["kinematic_controller"] for r in rows] == ["fuzzy", "kanayama"]
     assert [r["dynamic_controller"] for r in rows] == ["fcmac", "pi"]
+
+
+def test_group_by_picks_the_keys_of_a_summary_group(tmp_path: Path) -> None:
+    data = {
+        "scenario": "fig9_a",
+        "t_end": 0.3,
+        "grid": {"sim.disturbance_seed": [0, 1]},
+        "variants": {"paper": {}, "none": {"fuzzy.controller": "none"}},
+        "group_by": ["variant"],
+    }
+    assert parse_sweep(data).group_keys == ("variant",)
+    assert _sweep(tmp_path, ["--workers", "1"], data=data) == 0
+    with (tmp_path / "out/summary.csv").open() as f:
+        groups = list(csv.DictReader(f))
+    assert [(g["variant"], g["n"]) for g in groups] == [("paper", "2"), ("none", "2")]
+    with pytest.raises(ValueError, match=r"group_by must be a list of grid keys"):
+        parse_sweep({**data, "group_by": ["sim.initial_pose.0"]})

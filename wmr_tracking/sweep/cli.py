@@ -196,11 +196,11 @@ def _run(
     results.sort_by_run(csv_path)
     _, rows = results.read_rows(csv_path)
     rows_decoded = results.decoded(rows)
-    summaries = summary.summarize(rows_decoded, sweep.grid_keys)
+    summaries = summary.summarize(rows_decoded, sweep.group_keys)
     _write_summary(out, sweep, summaries)
     from wmr_tracking.sweep.figures import write_figures
 
-    figures = write_figures(sweep.name, rows_decoded, summaries, sweep.grid_keys, out)
+    figures = write_figures(sweep.name, rows_decoded, summaries, sweep.group_keys, out)
     wall = time.perf_counter() - start
     print(
         f"sweep {sweep.name}: {len(specs)} runs, {len(specs) - len(todo)} already done, "
@@ -227,11 +227,11 @@ def _run(
 def _write_summary(out: Path, sweep: Sweep, summaries: Sequence[summary.GroupSummary]) -> None:
     import csv
 
-    header = summary.summary_header(sweep.grid_keys)
+    header = summary.summary_header(sweep.group_keys)
     with (out / "summary.csv").open("w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(header)
-        for record in summary.summary_records(summaries, sweep.grid_keys):
+        for record in summary.summary_records(summaries, sweep.group_keys):
             writer.writerow([results.encode(record[k]) for k in header])
     (out / "summary.md").write_text(summary.markdown(sweep.name, summaries), encoding="utf-8")
 

@@ -13,6 +13,7 @@ dotted keys, see ``wmr_tracking.overrides``) and optional seeded ``random`` draw
     variants:              # optional: named sets of overrides, crossed with the grid
       fuzzy+fcmac: {}
       kanayama+pi: {fuzzy.controller: kanayama, fcmac.controller: pi}
+    group_by: [variant]    # optional: the keys of a summary group (default: the grid's)
 
 Variants are the first axis of the grid, as the column ``variant`` (their label); their
 overrides are applied under the grid's and the draws' (a key may not be in two of them).
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-SWEEP_KEYS = ("name", "scenario", "t_end", "grid", "random", "variants")
+SWEEP_KEYS = ("name", "scenario", "t_end", "grid", "random", "variants", "group_by")
 VARIANT = "variant"
 """The column (and grid axis) that holds a run's variant label."""
 RANDOM_KEYS = ("count", "seed", "uniform", "integers", "choice")
@@ -85,6 +86,12 @@ class Sweep:
     grid: Mapping[str, tuple[Any, ...]]
     random: RandomDraws | None
     variants: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    group_by: tuple[str, ...] | None = None
+
+    @property
+    def group_keys(self) -> tuple[str, ...]:
+        """The keys whose values define a summary group: ``group_by``, else the grid's."""
+        return self.grid_keys if self.group_by is None else self.group_by
 
     @property
     def grid_keys(self) -> tuple[str, ...]:
@@ -229,6 +236,15 @@ def parse_sweep(data: Any, source: str = "sweep", default_name: str = "sweep") -
             raise ValueError(f"{source}: variants.{label}: {twice[0]!r} is also in grid or random")
     if VARIANT in swept:
         raise ValueError(f"{source}: {VARIANT!r} is not a dotted key (use variants:)")
+    group_by = data.get("group_by")
+    if group_by is not None:
+        known = ([VARIANT] if variants else []) + list(grid)
+        if not isinstance(group_by, list) or not all(k in known for k in group_by):
+            raise ValueError(
+                f"{source}: group_by must be a list of grid keys (or variant), one of "
+                f"{known}, got {group_by!r}"
+            )
+        group_by = tuple(group_by)
     if not grid and random is None:
         raise ValueError(f"{source}: the grid is empty and there are no random draws: no runs")
     return Sweep(
@@ -238,6 +254,7 @@ def parse_sweep(data: Any, source: str = "sweep", default_name: str = "sweep") -
         grid=grid,
         random=random,
         variants=variants,
+        group_by=group_by,
     )
 
 
