@@ -13,8 +13,9 @@ The rules (the README's ```sh blocks are the source, so the two cannot drift apa
   README's paths relative to the repository's root resolve, and everything the commands
   write (``runs/``, ``figs/``) lands in the temporary directory, not in the repository.
 - **Time**: where a command would run a whole scenario, a short one is substituted:
-  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher or ``scenario`` command without
-  one gets ``--t-end 0.3``, and sim_node's ``t_end:=S`` becomes ``t_end:=1.0``.
+  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario`` or ``sweep``
+  command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S`` becomes
+  ``t_end:=1.0``, and ``tune``'s ``--trials N`` becomes ``--trials 2``.
 - **Long-running commands**: a line that says "until Ctrl-C" runs in the background (a
   terminal of its own) while the block's next lines run; the next line starts once it has
   printed its first line (at most 10 s), as a user waits in each terminal; where its
@@ -44,6 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VENV = ROOT / ".venv"
 SET_UP = {"make demo", "make test"}
 T_END = "0.3"
+TRIALS = "2"
 SIM_T_END = "1.0"
 LONG_RUNNING = "until Ctrl-C"
 LINGER_S = 3.0
@@ -80,8 +82,9 @@ def shortened(line: str) -> str:
     """``line`` with the short sim times of the module's rules."""
     out = re.sub(r"--t-end\s+\S+", f"--t-end {T_END}", line)
     out = re.sub(r"\bt_end:=\S+", f"t_end:={SIM_T_END}", out)
+    out = re.sub(r"--trials\s+\d+", f"--trials {TRIALS}", out)
     if (
-        re.search(r"(launch/tracking\.py|lib/wmr_tracking/scenario)\s", out)
+        re.search(r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep))\s", out)
         and "--t-end" not in out
     ):
         command, hash_, comment = out.partition(" #")
@@ -227,6 +230,10 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
     assert shortened(".venv/bin/python launch/tracking.py --scenario x   # four") == (
         ".venv/bin/python launch/tracking.py --scenario x --t-end 0.3  # four"
     )
+    assert shortened(".venv/lib/wmr_tracking/sweep s.yaml --out d  # c") == (
+        ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3  # c"
+    )
+    assert shortened("tune x --trials 300 --out d") == "tune x --trials 2 --out d"
     assert shortened("sim_node --ros-args -p t_end:=114.89 -p m:=l") == (
         "sim_node --ros-args -p t_end:=1.0 -p m:=l"
     )
