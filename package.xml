@@ -26,7 +26,11 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI; rosdistro
        has no rosdep key for it) and `mcap` (PyPI): `pip install rosbags mcap` (pinned in
-       requirements.lock). -->
+       requirements.lock).
+       sweep and tune run without more; their batched loop needs `numba`, `sweep --dask`
+       needs `dask[distributed]` and `tune` needs `optuna` (PyPI, pinned in requirements.lock;
+       not declared here as rosdep keys): `pip install numba "dask[distributed]" optuna`.
+       Without numba, sweep's and tune's `--engine auto` runs the scalar loop. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -225,7 +225,7 @@ def test_batched_without_the_batch_module_is_refused(
     monkeypatch.setattr(engine, "batch_module", lambda: None)
     assert _sweep(tmp_path, ["--engine", "batched"]) == 2
     assert capsys.readouterr().err == (
-        "sweep: --engine batched: wmr_tracking.batch is not there yet; use scalar\n"
+        "sweep: --engine batched: the batched loop needs numba (pip install numba); use scalar\n"
     )
     assert engine.resolve_engine("auto", []) == "scalar"
 

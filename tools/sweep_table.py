@@ -63,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     for directory in args.dirs:
         if not (directory / "summary.csv").is_file():
-            print(f"sweep_table: {directory}: no summary.csv (run the sweep first)", file=sys.stderr)
+            print(
+                f"sweep_table: {directory}: no summary.csv (run the sweep first)", file=sys.stderr
+            )
             return 2
     print("\n\n".join(f"{d.name}:\n\n{table(d)}" for d in args.dirs))
     return 0

@@ -56,11 +56,11 @@ def run_one(base: Mapping[str, Any], t_end: float | None, spec: RunSpec) -> RunR
 
 
 def batch_module() -> ModuleType | None:
-    """``wmr_tracking.batch`` (``run_batch``, ``supports``), or None if it is not there."""
+    """``wmr_tracking.batch`` (``run_batch``, ``supports``), or None without it (or numba)."""
     try:
         return importlib.import_module("wmr_tracking.batch")
     except ModuleNotFoundError as err:
-        if err.name == "wmr_tracking.batch":
+        if err.name in ("wmr_tracking.batch", "numba"):  # a ROS install without numba
             return None
         raise
 
@@ -109,7 +109,9 @@ def resolve_engine(name: str, scenarios: Sequence[Scenario]) -> str:
     batch = batch_module()
     if batch is None:
         if name == "batched":
-            raise ValueError("--engine batched: wmr_tracking.batch is not there yet; use scalar")
+            raise ValueError(
+                "--engine batched: the batched loop needs numba (pip install numba); use scalar"
+            )
         return "scalar"
     for scenario in scenarios:
         reason = batch.supports(scenario)
