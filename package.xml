@@ -27,10 +27,10 @@
   <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI; rosdistro
        has no rosdep key for it) and `mcap` (PyPI): `pip install rosbags mcap` (pinned in
        requirements.lock).
-       sweep and tune run without more; their batched loop needs `numba`, `sweep --dask`
-       needs `dask[distributed]` and `tune` needs `optuna` (PyPI, pinned in requirements.lock;
-       not declared here as rosdep keys): `pip install numba "dask[distributed]" optuna`.
-       Without numba, sweep's and tune's `--engine auto` runs the scalar loop. -->
+       sweep needs `numba` for its batched loop (without it, it runs the scalar loop) and
+       `dask[distributed]` for a Dask scheduler; tune needs `optuna`. All three from PyPI,
+       pinned in requirements.lock, not declared here as rosdep keys:
+       `pip install numba "dask[distributed]" optuna`. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
