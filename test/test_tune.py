@@ -108,7 +108,7 @@ def test_the_weighable_metrics_are_the_numeric_keys_of_a_runs_row() -> None:
         ({"params": {"fcmac.robust": {"choices": []}}}, r"choices must be a non-empty list"),
         ({"params": {"fcmac.robust": {"choices": ["sat", "sat"]}}}, r"repeated values"),
         ({"fixed": {"fcmac.torque_limit": -1.0}}, r"fixed or seeds, in case_III: .*torque_limit"),
-        ({"fixed": {"fcmac.robust": "sat"}}, r"both tuned and set by fixed or seeds"),
+        ({"fixed": {"fcmac.robust": "sat"}}, r"both tuned and set by fixed, seeds or the sweep"),
         ({"seeds": {"key": "sim.disturbance_seed", "values": [0, -1]}}, r"disturbance_seed"),
         ({"seeds": {"key": "sim.seed", "values": [0]}}, r"sim has no field 'seed'"),
         ({"seeds": {"values": [0]}}, r"seeds must have exactly key and values"),
@@ -242,3 +242,56 @@ def test_the_shipped_tune_files_are_valid() -> None:
     assert load_spec("case_III_gains").fixed == {"fuzzy.enabled": False}
     assert len(load_spec("chatter").runs()) == 3
     assert parse_spec({**BASE, "seed": 9}, "x").seed == 9
+
+
+def test_a_sweep_names_the_runs_of_every_trial(tmp_path: Path) -> None:
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(
+        "name: s\nscenario: case_III\nt_end: 0.5\n"
+        "grid: {sim.delta_f: [[10.0, 10.0], [20.0, 20.0]]}\n"
+        "variants: {with: {}, without: {fuzzy.enabled: false}}\n",
+        encoding="utf-8",
+    )
+    data = {k: v for k, v in BASE.items() if k not in ("scenarios", "fixed", "t_end")}
+    spec = parse_spec({**data, "sweep": str(sweep)}, "t.yaml")
+    runs = spec.runs()
+    assert [r.label.split("[")[0] for r in runs] == ["s"] * 4
+    assert spec.t_end == 0.5  # the sweep's
+    params = {"fcmac.gains.0.0": 50.0, "fcmac.robust": "sgn"}
+    last = spec.overrides(runs[3], params)
+    assert last == {"fuzzy.enabled": False, "sim.delta_f": [20.0, 20.0], **params}
+    # each trial runs the four, with the trial's values on top of each run's
+    out = tmp_path / "out"
+    path = tmp_path / "t.yaml"
+    path.write_text(yaml.safe_dump({**data, "sweep": str(sweep)}), encoding="utf-8")
+    assert tune(path, out, 1, "--engine", "scalar") == 0
+    study = optuna.load_study(study_name="t", storage=f"sqlite:///{out / 't.db'}")
+    (trial,) = study.trials
+    recorded = trial.user_attrs["runs"]
+    assert len(recorded) == 4
+    assert [r["fuzzy_compensator"] for r in recorded] == [True, True, False, False]
+    expected = run_metrics(
+        run(scenario_with("case_III", spec.overrides(runs[3], trial.params)), 0.5)
+    )
+    assert recorded[3]["position_error_rms_m"] == expected["position_error_rms_m"]
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"sweep": "nope"}, r"no sweep file 'nope'"),
+        ({"sweep": 3}, r"sweep must be a sweep file's name or path"),
+        ({"sweep": "example", "scenarios": ["case_III"]}, r"either sweep or scenarios"),
+        (
+            {
+                "sweep": "example",
+                "params": {"sim.disturbance_seed": {"low": 0, "high": 3, "int": True}},
+            },
+            r"both tuned and set by fixed, seeds or the sweep",
+        ),
+    ],
+)
+def test_bad_sweeps_in_a_tune_file_name_themselves(changes: dict[str, Any], match: str) -> None:
+    data = {k: v for k, v in BASE.items() if k not in ("scenarios",)}
+    with pytest.raises(ValueError, match=match):
+        parse_spec({**data, **changes}, "t.yaml")

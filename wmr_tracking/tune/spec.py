@@ -3,7 +3,8 @@
 ::
 
     name: case_III_gains
-    scenarios: [case_III]          # names in config/scenarios, or files
+    scenarios: [case_III]          # names in config/scenarios, or files; or instead
+    # sweep: compare_cases         # a sweep file (name in config/sweeps, or a file): its runs
     fixed: {fuzzy.enabled: false}  # optional: dotted keys set in every run
     seeds: {key: sim.disturbance_seed, values: [0, 1, 2]}   # optional: each scenario × value
     t_end: 115                     # optional [s], as the runner's --t-end
@@ -16,13 +17,16 @@
       weights: {position_error_rms_m: 1.0, torque_chatter_Nm_per_s: 1.0e-4}
       not_converged_penalty: 10.0
 
-A trial's objective is the mean over its runs of ``Σ_k w_k · m_k + P·[run not converged]``
+With ``sweep``, each trial runs every run of that sweep (its base scenario with the run's
+overrides, and the sweep's t_end unless the tune file gives one); the tuned keys may not
+be swept. A trial's objective is the mean over its runs of ``Σ_k w_k · m_k + P·[run not converged]``
 (:func:`trial_objective`). Every error is a ``ValueError`` naming the file and the key. No
 Optuna and no rclpy here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -38,8 +42,8 @@ from wmr_tracking.composition import load_scenario
 from wmr_tracking.config import config_dir, load_yaml
 from wmr_tracking.overrides import apply_overrides, metrics_row, scenario_source
 
-TOP_KEYS = ("name", "description", "scenarios", "fixed", "seeds", "t_end", "seed", "params",
-            "objective")  # fmt: skip
+TOP_KEYS = ("name", "description", "scenarios", "sweep", "fixed", "seeds", "t_end", "seed",
+            "params", "objective")  # fmt: skip
 RANGE_KEYS = ("low", "high", "log", "int")
 OBJECTIVE_KEYS = ("weights", "not_converged_penalty")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
@@ -85,11 +89,15 @@ class Objective:
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a trial: a base scenario (as named in the tune file) and a seed value."""
+    """One run of a trial: a base scenario (as named in the tune file) and a seed value.
+
+    ``swept`` holds the overrides of a sweep's run (empty without a sweep).
+    """
 
     scenario: str
     seed: Scalar
     label: str
+    swept: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -107,9 +115,12 @@ class TuneSpec:
     params: Mapping[str, Param]
     objective: Objective
     source: str
+    sweep_runs: tuple[Run, ...] = ()
 
     def runs(self) -> list[Run]:
-        """Every run of a trial: each scenario × each seed value (in the file's order)."""
+        """Every run of a trial: the sweep's, else each scenario × each seed value."""
+        if self.sweep_runs:
+            return list(self.sweep_runs)
         if self.seed_key is None:
             return [Run(s, None, s) for s in self.scenarios]
         return [
@@ -120,7 +131,7 @@ class TuneSpec:
 
     def overrides(self, run: Run, params: Mapping[str, Any]) -> dict[str, Any]:
         """A run's dotted overrides: the fixed ones, the trial's parameters, the run's seed."""
-        out = {**self.fixed, **params}
+        out = {**self.fixed, **run.swept, **params}
         if self.seed_key is not None:
             out[self.seed_key] = run.seed
         return out
@@ -129,6 +140,7 @@ class TuneSpec:
         """What makes two tune files one study (all but the sampler's seed and the texts)."""
         return {
             "scenarios": list(self.scenarios),
+            "sweep": [[r.label, dict(r.swept)] for r in self.sweep_runs],
             "fixed": dict(self.fixed),
             "seeds": {"key": self.seed_key, "values": list(self.seed_values)},
             "t_end": self.t_end,
@@ -178,15 +190,24 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TuneSpec:
     if not isinstance(description, str):
         raise ValueError(f"{source}: description must be a text, got {description!r}")
     scenarios = data.get("scenarios")
-    if (
+    sweep_runs: tuple[Run, ...] = ()
+    sweep_t_end = None
+    if data.get("sweep") is not None:
+        if scenarios is not None or data.get("seeds") is not None:
+            raise ValueError(f"{source}: give either sweep or scenarios (and seeds), not both")
+        sweep_runs, sweep_t_end = _sweep_runs(data["sweep"], source)
+        scenarios = sorted({r.scenario for r in sweep_runs})
+    elif (
         not isinstance(scenarios, list)
         or not scenarios
         or not all(isinstance(s, str) and s for s in scenarios)
     ):
-        raise ValueError(f"{source}: scenarios must be a non-empty list of names or files")
+        raise ValueError(
+            f"{source}: scenarios must be a non-empty list of names or files (or give a sweep)"
+        )
     fixed = _mapping(data.get("fixed"), f"{source}: fixed")
     seed_key, seed_values = _seeds(data.get("seeds"), source)
-    t_end = data.get("t_end")
+    t_end = data.get("t_end", sweep_t_end)
     if t_end is not None:
         t_end = checks.positive(f"{source}: t_end", t_end)
     seed = checks.integer(f"{source}: seed", data.get("seed", 0), 0, 2**32 - 1)
@@ -194,9 +215,10 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TuneSpec:
     if not params_data:
         raise ValueError(f"{source}: params is empty: name at least one dotted key to tune")
     params = {str(k): _param(v, f"{source}: params.{k}") for k, v in params_data.items()}
-    clash = sorted(set(params) & ({*fixed} | ({seed_key} if seed_key else set())))
+    swept = {k for r in sweep_runs for k in r.swept}
+    clash = sorted(set(params) & ({*fixed} | swept | ({seed_key} if seed_key else set())))
     if clash:
-        raise ValueError(f"{source}: {clash} both tuned and set by fixed or seeds")
+        raise ValueError(f"{source}: {clash} both tuned and set by fixed, seeds or the sweep")
     return TuneSpec(
         name=name,
         description=description,
@@ -209,7 +231,28 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TuneSpec:
         params=params,
         objective=_objective(data.get("objective"), f"{source}: objective"),
         source=source,
+        sweep_runs=sweep_runs,
     )
+
+
+def _sweep_runs(name: Any, source: str) -> tuple[tuple[Run, ...], float | None]:
+    """The runs of the sweep file ``name`` (a name in config/sweeps, or a file), its t_end."""
+    from wmr_tracking.sweep.spec import expand, parse_sweep
+
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{source}: sweep must be a sweep file's name or path, got {name!r}")
+    path = Path(name)
+    if not path.is_file():
+        path = config_dir() / "sweeps" / f"{path.name.removesuffix('.yaml')}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in (config_dir() / "sweeps").glob("*.yaml"))
+        raise ValueError(f"{source}: no sweep file {name!r}; known in config/sweeps: {known}")
+    sweep = parse_sweep(load_yaml(path), str(path), path.stem)
+    runs = tuple(
+        Run(sweep.scenario, None, f"{sweep.name}[{spec.run}]", dict(spec.overrides))
+        for spec in expand(sweep)
+    )
+    return runs, sweep.t_end
 
 
 def _mapping(value: Any, where: str) -> dict[str, Any]:
