@@ -55,19 +55,11 @@ DISCOVERED = q.DEFAULT_QOS._replace(history=QosHistory.UNKNOWN, depth=0)
 LATCHED = DISCOVERED._replace(durability=QosDurability.TRANSIENT_LOCAL)
 
 
-def _rosbag2_bags() -> Path:
-    """``shared/fixtures/rosbag2`` beside the clone (or beside a folder of worktrees)."""
-    repo = Path(__file__).resolve().parents[1]
-    for parent in repo.parents:
-        if (found := parent / "shared" / "fixtures" / "rosbag2").is_dir():
-            return found
-    raise FileNotFoundError(f"no shared/fixtures/rosbag2 beside {repo} or above it")
-
-
 # Bags that rosbag2 itself wrote: ros2/rosbag2, branch jazzy, commit 64717ee8, directory
 # rosbag2_tests/resources/ (Apache-2.0; SOURCE.md there). Metadata version 8 (and 7 for
 # cdr_test); Jazzy writes version 9, whose differences the layout tests state.
-ROSBAG2 = _rosbag2_bags()
+ROSBAG2 = Path(__file__).resolve().parent / "fixtures" / "rosbag2"
+"""A copy of shared/fixtures/rosbag2 (96 KiB, with its SOURCE.md), so a clone anywhere tests."""
 REAL_MCAP = ROSBAG2 / "mcap" / "bag_with_topics_and_service_events"
 REAL_SQLITE3 = ROSBAG2 / "sqlite3" / "bag_with_topics_and_service_events"
 REAL_CDR_TEST = ROSBAG2 / "mcap" / "cdr_test"
