@@ -20,6 +20,7 @@ u_r are 0. Pure Python, numpy and scipy; no rclpy.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, NamedTuple, Protocol
 
 from wmr_fcmac.controller import (
@@ -54,85 +55,44 @@ class DynamicController(Protocol):
         """One control step: torques (τ1 left, τ2 right) [N m], the next state, diagnostics."""
 
 
-class CtcState(NamedTuple):
-    """The computed-torque law's state: the compensation integral η [rad], as the FCMAC's."""
-
-    eta: tuple[float, float]
-    started: bool
+CtcState = FcmacState
+"""The computed-torque law's state: an FCMAC state with zero weights (η is what moves)."""
 
 
 class PiState(NamedTuple):
-    """The PI loops' state: the wheel-speed error integrals I [rad], and η for the plots."""
+    """The PI loops' state: the wheel-speed error integrals I [rad], and ctc's for the plots."""
 
     integral: tuple[float, float]
-    eta: tuple[float, float]
-    started: bool
+    nominal: FcmacState
 
 
-class _Errors(NamedTuple):
-    e1: float
-    de1: float
-    e2: float
-    de2: float
-    epb1: float
-    epb2: float
-    ddphi1_d: float
-    eta: tuple[float, float]
-
-
-def _errors(
-    k: tuple[float, ...],
-    eta: tuple[float, float],
-    started: bool,
-    obs: Observation,
-    ref: PlanPoint,
-    cmd: tuple[float, float],
-    dt: float,
-) -> _Errors:
-    """The FCMAC's errors e_i, ė_i, e_iᵀP_i b, ÿ_d of φ1 and the next η, as ``Fcmac.step``.
-
-    ``k`` is (a, b, pb11, pb12, pb21, pb22); the same operations in the same order as
-    ``Fcmac.step``, so the numbers are the FCMAC's to the bit.
-    """
-    a, b, pb11, pb12, pb21, pb22 = k
-    phi1, dphi1, theta, dtheta = obs
-    s_d, theta_d, v_d, w_d, dv_d, dw_d = ref
-    phi1_d = left_wheel_rate(s_d, theta_d, a, b)
-    dphi1_d = left_wheel_rate(v_d, w_d, a, b)
-    ddphi1_d = left_wheel_rate(dv_d, dw_d, a, b)
-    dphi1_c = left_wheel_rate(cmd[0], cmd[1], a, b)
-    dtheta_c = cmd[1]
-    if started:
-        eta1, eta2 = eta
-    else:
-        eta1, eta2 = phi1 - phi1_d, theta - theta_d
-    e1 = phi1_d + eta1 - phi1
-    de1 = dphi1_c - dphi1
-    e2 = theta_d + eta2 - theta
-    de2 = dtheta_c - dtheta
-    epb1 = pb11 * e1 + pb12 * de1
-    epb2 = pb21 * e2 + pb22 * de2
-    eta1 += dt * (dphi1_c - dphi1_d)
-    eta2 += dt * (dtheta_c - w_d)
-    return _Errors(e1, de1, e2, de2, epb1, epb2, ddphi1_d, (eta1, eta2))
+def nominal_config(config: FcmacConfig) -> FcmacConfig:
+    """``config`` without adaptation: f̂ ≡ 0 (zero weights, not adapted), Ĝ ≡ 0, u_r ≡ 0."""
+    return dataclasses.replace(
+        config,
+        controller="fcmac",
+        adapt_f=False,
+        adapt_g=False,
+        robust="none",
+        initial_weight=0.0,
+        initial_E=(0.0, 0.0),
+    )
 
 
 class Ctc:
-    """Computed torque on the nominal model (f̄, Ḡ), no adaptation; ``Fcmac``'s constants."""
+    """Computed torque on the nominal model (f̄, Ḡ): the FCMAC step with f̂, Ĝ, u_r at 0.
+
+    Its torques and errors are the FCMAC's without adaptation, to the bit.
+    """
 
     def __init__(self, config: FcmacConfig, model: RobotModel) -> None:
         self.config = config
         self.model = model
-        c = Fcmac(config, model).constants
-        self._k_err = (c.a, c.b, c.pb11, c.pb12, c.pb21, c.pb22)
-        self._k = (
-            c.l11, c.l12, c.l21, c.l22, c.nf2_x4x2, c.nf2_x4x4, c.nf4_x4x2, c.nf4_x4x4,
-            c.g21, c.g22, c.g41, c.g42, c.limit,
-        )  # fmt: skip
+        self._law = Fcmac(nominal_config(config), model)
 
     def initial_state(self) -> CtcState:
         """η not yet set (the first step sets η(0) = y(0) − y_d(0), as the FCMAC)."""
-        return CtcState((0.0, 0.0), False)
+        return self._law.initial_state()
 
     def step(
         self,
@@ -143,30 +103,7 @@ class Ctc:
         dt: float,
     ) -> tuple[tuple[float, float], CtcState, StepInfo]:
         """τ = Ḡ⁻¹ [−f̄ + ÿ_d + Λᵀe], clipped to ±torque_limit [N m]; ``cmd`` = (v_c, ω_c)."""
-        (l11, l12, l21, l22, nf2_x4x2, nf2_x4x4, nf4_x4x2, nf4_x4x4,
-         g21, g22, g41, g42, limit) = self._k  # fmt: skip
-        err = _errors(self._k_err, state.eta, state.started, obs, ref, cmd, dt)
-        dphi1, dtheta = obs.dphi1, obs.dtheta
-        r1 = (
-            dtheta * (nf2_x4x2 * dphi1 + nf2_x4x4 * dtheta)
-            + err.ddphi1_d + l11 * err.e1 + l12 * err.de1
-        )  # fmt: skip
-        r2 = (
-            dtheta * (nf4_x4x2 * dphi1 + nf4_x4x4 * dtheta)
-            + ref.domega + l21 * err.e2 + l22 * err.de2
-        )  # fmt: skip
-        det = g21 * g42 - g22 * g41
-        tau1 = (g42 * r1 - g22 * r2) / det
-        tau2 = (g21 * r2 - g41 * r1) / det
-        saturated = abs(tau1) > limit or abs(tau2) > limit
-        if saturated:
-            tau1 = max(-limit, min(limit, tau1))
-            tau2 = max(-limit, min(limit, tau2))
-        info = StepInfo(
-            err.e1, err.de1, err.e2, err.de2, err.epb1, err.epb2,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, saturated,
-        )  # fmt: skip
-        return (tau1, tau2), CtcState(err.eta, True), info
+        return self._law.step(state, obs, ref, cmd, dt)
 
 
 class Pi:
@@ -175,16 +112,16 @@ class Pi:
     def __init__(self, config: FcmacConfig, model: RobotModel) -> None:
         self.config = config
         self.model = model
-        c = Fcmac(config, model).constants
-        self._k_err = (c.a, c.b, c.pb11, c.pb12, c.pb21, c.pb22)
+        self._diagnostics = Ctc(config, model)
+        cfg = model.config
         self._k = (
-            c.a, c.b, model.coefficients.two_mu_b, config.pi_gains[0], config.pi_gains[1],
-            c.limit,
+            cfg.a, cfg.b, model.coefficients.two_mu_b, config.pi_gains[0], config.pi_gains[1],
+            config.torque_limit,
         )  # fmt: skip
 
     def initial_state(self) -> PiState:
         """Integrals I = (0, 0); η not yet set."""
-        return PiState((0.0, 0.0), (0.0, 0.0), False)
+        return PiState((0.0, 0.0), self._diagnostics.initial_state())
 
     def step(
         self,
@@ -194,10 +131,13 @@ class Pi:
         cmd: tuple[float, float],
         dt: float,
     ) -> tuple[tuple[float, float], PiState, StepInfo]:
-        """τ_i = clip(K_p e_i + K_i I_i, ±torque_limit) [N m] on wheel-speed errors [rad/s]."""
+        """τ_i = clip(K_p e_i + K_i I_i, ±torque_limit) [N m] on wheel-speed errors [rad/s].
+
+        The diagnostics (e, ė, eᵀPb, η) are ctc's, for the plots; its torques are unused.
+        """
         a, b, two_mu_b, kp, ki, limit = self._k
         v_c, w_c = cmd
-        ref1 = (v_c - b * w_c) / a
+        ref1 = left_wheel_rate(v_c, w_c, a, b)
         ref2 = (v_c + b * w_c) / a
         dphi1 = obs.dphi1
         e_w1 = ref1 - dphi1
@@ -213,12 +153,8 @@ class Pi:
             i1 += dt * e_w1
         if not sat2:
             i2 += dt * e_w2
-        err = _errors(self._k_err, state.eta, state.started, obs, ref, cmd, dt)
-        info = StepInfo(
-            err.e1, err.de1, err.e2, err.de2, err.epb1, err.epb2,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, sat1 or sat2,
-        )  # fmt: skip
-        return (tau1, tau2), PiState((i1, i2), err.eta, True), info
+        _, nominal, info = self._diagnostics.step(state.nominal, obs, ref, cmd, dt)
+        return (tau1, tau2), PiState((i1, i2), nominal), info._replace(saturated=sat1 or sat2)
 
 
 def dynamic_controller(config: FcmacConfig, model: RobotModel) -> DynamicController:
