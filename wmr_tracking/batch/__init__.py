@@ -93,16 +93,6 @@ _CONFIG_TYPES: dict[str, type] = {
 _COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 
-def kinematic_controller(scenario: Scenario) -> str:
-    """The kinematic controller's name (``fuzzy.controller``; "fuzzy" before that field)."""
-    return str(getattr(scenario.fuzzy, "controller", "fuzzy"))
-
-
-def dynamic_controller(scenario: Scenario) -> str:
-    """The dynamic controller's name (``fcmac.controller``; "fcmac" before that field)."""
-    return str(getattr(scenario.fcmac, "controller", "fcmac"))
-
-
 def supports(scenario: Scenario) -> str | None:
     """None if ``run_batch`` can run ``scenario``, else the reason it cannot."""
     for name, cls in _CONFIG_TYPES.items():
@@ -111,10 +101,10 @@ def supports(scenario: Scenario) -> str | None:
             return f"{name}.{unknown[0]}: an option the batched loop does not know"
     if scenario.fcmac.adapt_g:
         return "fcmac.adapt_g true: the batched loop has no Ĝ adaptation (eq. 34)"
-    kin = kinematic_controller(scenario)
+    kin = scenario.fuzzy.controller
     if kin not in KINEMATIC:
         return f"fuzzy.controller {kin!r}: unknown to the batched loop; known: {list(KINEMATIC)}"
-    dyn = dynamic_controller(scenario)
+    dyn = scenario.fcmac.controller
     if dyn not in DYNAMIC:
         return f"fcmac.controller {dyn!r}: unknown to the batched loop; known: {list(DYNAMIC)}"
     return None
@@ -184,8 +174,8 @@ def _params(scenario: Scenario, steps: int, period_ns: int) -> list[float]:
     model = RobotModel.from_config(scenario.robot)
     k = model.coefficients
     c = Fcmac(scenario.fcmac, model).constants
-    kx, ky, kt = getattr(scenario.fuzzy, "kanayama_gains", (0.0, 0.0, 0.0))
-    kp, ki = getattr(scenario.fcmac, "pi_gains", (0.0, 0.0))
+    kx, ky, kt = scenario.fuzzy.kanayama_gains
+    kp, ki = scenario.fcmac.pi_gains
     sim = scenario.sim
     t_last = ((steps - 1) * period_ns) / 1e9
     values = {
@@ -339,8 +329,8 @@ def _simulate(
         if fkey not in fuzzy_index:
             fuzzy_index[fkey] = len(fuzzy_configs)
             fuzzy_configs.append(s.fuzzy)
-        kin = K.KIN_NONE if not s.fuzzy.enabled else KINEMATIC[kinematic_controller(s)]
-        dyn = DYNAMIC[dynamic_controller(s)]
+        kin = K.KIN_NONE if not s.fuzzy.enabled else KINEMATIC[s.fuzzy.controller]
+        dyn = DYNAMIC[s.fcmac.controller]
         ip[r] = (
             steps, period_ns, fuzzy_index[fkey], g, kin, dyn,
             ("none", "sgn", "sat").index(s.fcmac.robust), s.fcmac.inputs == "measured",
