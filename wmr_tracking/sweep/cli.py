@@ -22,21 +22,10 @@ from typing import Any
 from wmr_tracking.config import parse_yaml, yaml_cache
 from wmr_tracking.overrides import metrics_row, scenario_source, scenario_with
 from wmr_tracking.progress import ProgressBar
-from wmr_tracking.scenario import check_output, positive_seconds
+from wmr_tracking.scenario import check_output, count, positive_seconds
 from wmr_tracking.signals import stop_on_signals
 from wmr_tracking.sweep import engine, results, summary
 from wmr_tracking.sweep.spec import RunSpec, Sweep, expand, fingerprint, parse_sweep
-
-
-def positive_int(text: str) -> int:
-    """The type of ``--workers`` and ``--chunk-size``: an integer >= 1 (for argparse)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
 
 
 def load_sweep(path: Path) -> Sweep:
@@ -90,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=positive_int,
+        type=count(1),
         metavar="N",
         default=os.cpu_count() or 1,
         help="local worker processes (default: the number of cores; 1 runs in this process)",
@@ -112,7 +101,7 @@ def _parser() -> argparse.ArgumentParser:
         help="how runs are computed (auto: batched where it can run every scenario)",
     )
     parser.add_argument(
-        "--chunk-size", type=positive_int, metavar="N", help="runs per task (default: auto)"
+        "--chunk-size", type=count(1), metavar="N", help="runs per task (default: auto)"
     )
     parser.add_argument(
         "--connect-timeout",

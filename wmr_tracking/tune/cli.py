@@ -15,10 +15,9 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
-from wmr_tracking.scenario import check_output
+from wmr_tracking.scenario import check_output, count
 from wmr_tracking.signals import StopRequest, blocked, stop_on_signals
 from wmr_tracking.sweep.engine import ENGINES
 
@@ -31,21 +30,6 @@ name. Running the command again adds --trials trials to it; two shells running t
 command share it (so do --workers N processes, or Dask workers calling
 wmr_tracking.tune.study.optimize with one storage URL). Writes OUT/trials.csv and
 OUT/best.yaml, a scenario file: python -m wmr_tracking.scenario OUT/best.yaml."""
-
-
-def count(low: int) -> Callable[[str], int]:
-    """An argparse type: an integer >= ``low``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = low - 1
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
-        return value
-
-    return parse
 
 
 def parser() -> argparse.ArgumentParser:
