@@ -347,6 +347,21 @@ class FuzzyCompensator:
             for de in de_sets
         ]
 
+    @property
+    def variables(self) -> list[_Variable]:
+        """The compiled inputs (de, ϑe, θe): breakpoints, set points and linear pieces."""
+        return self._vars
+
+    @property
+    def table(self) -> list[list[list[tuple[float, float]]]]:
+        """``table[i_de][j_vt][k_th]`` = the rule's (Δv, Δw) consequents."""
+        return self._table
+
+    @property
+    def product(self) -> bool:
+        """Whether the t-norm is the product (else the minimum)."""
+        return self._product
+
     def infer(self, de: float, vartheta_e: float, theta_e: float) -> tuple[float, float]:
         """Centre-of-gravity output (Δv [m/s], Δw [rad/s]) of the 84 rules."""
         if not (math.isfinite(de) and math.isfinite(vartheta_e) and math.isfinite(theta_e)):

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_fcmac.controller import Fcmac, FcmacConfig
-from wmr_fuzzy.compensator import INPUTS, FuzzyCompensator, FuzzyConfig
+from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
 from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
 from wmr_tracking.batch import kernel as K  # noqa: N812  (short: read dozens of times)
@@ -113,12 +113,15 @@ def supports(scenario: Scenario) -> str | None:
 def _fuzzy_bank(
     configs: list[FuzzyConfig],
 ) -> tuple[NDArray[Any], ...]:
-    """The compiled rule bases (``FuzzyCompensator``'s own tables), padded into arrays."""
+    """The compiled rule bases (``FuzzyCompensator``'s own tables), padded into arrays.
+
+    The kernel's variables 0, 1, 2 are ``wmr_fuzzy.compensator.INPUTS``: de, ϑe, θe.
+    """
     comps = [FuzzyCompensator(c) for c in configs]
     n = len(comps)
-    max_b = max(len(v.breaks) for c in comps for v in c._vars)
-    max_s = max(len(v.points) for c in comps for v in c._vars)
-    product = np.array([int(c._product) for c in comps], dtype=np.int64)
+    max_b = max(len(v.breaks) for c in comps for v in c.variables)
+    max_s = max(len(v.points) for c in comps for v in c.variables)
+    product = np.array([int(c.product) for c in comps], dtype=np.int64)
     nb = np.zeros((n, 3), dtype=np.int64)
     breaks = np.zeros((n, 3, max_b))
     nsets = np.zeros((n, 3), dtype=np.int64)
@@ -129,7 +132,7 @@ def _fuzzy_bank(
     pint = np.zeros((n, 3, max_b + 1, max_s))
     table = np.zeros((n, max_s, max_s, max_s, 2))
     for f, comp in enumerate(comps):
-        for v, var in enumerate(comp._vars):
+        for v, var in enumerate(comp.variables):
             nb[f, v] = len(var.breaks)
             breaks[f, v, : len(var.breaks)] = var.breaks
             nsets[f, v] = len(var.points)
@@ -141,11 +144,10 @@ def _fuzzy_bank(
                     pidx[f, v, i, q] = index
                     pslope[f, v, i, q] = slope
                     pint[f, v, i, q] = intercept
-        for i, rows in enumerate(comp._table):
+        for i, rows in enumerate(comp.table):
             for j, row in enumerate(rows):
                 for k, cell in enumerate(row):
                     table[f, i, j, k] = cell
-    assert len(INPUTS) == 3  # de, vartheta_e, theta_e: the kernel's variables 0, 1, 2
     return product, nb, breaks, nsets, points, pcount, pidx, pslope, pint, table
 
 
