@@ -256,7 +256,8 @@ def write_best_yaml(spec: TuneSpec, trial: FrozenTrial, storage: str, path: Path
     data = best_scenario(spec, trial, storage)
     header = (
         f"# NOT the paper's gains: written by `tune {spec.source}` from study {spec.name}.\n"
-        f"# Run it: python -m wmr_tracking.scenario {path}\n"
+        f"# Run it: scenario {path}\n"
+        "# (ros2 run wmr_tracking scenario; in this repository: .venv/lib/wmr_tracking/scenario)\n"
     )
     text = yaml.safe_dump(
         data, sort_keys=False, allow_unicode=True, width=100, default_flow_style=None
