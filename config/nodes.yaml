@@ -20,7 +20,10 @@ sim_node:
   t_end: 0.0                # [s] stop stepping at this sim time (0: never)
   torque_timeout: 1.0       # [s] wall time: in realtime, without an answer within max_lag the sim steps on with zero torque
   max_lag: 0.02             # [s] sim time: in realtime, an older answer is not applied, the tick waits (fig9_a diverges from 0.04)
-  answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim steps on with zero torque
+  answer_timeout: 2.0       # [s] wall time: in lockstep, without an answer the sim looks for the controller:
+                            # alive, it waits on; gone, it steps on with zero torque
+  recorder_window: 0        # [steps] lockstep: hold the next state while bag_record is more than this many
+                            # steps behind (0: do not wait for a recorder; the launcher's --record sets it)
   wait_for_subscribers: [0, 0]  # hold the first state until (odom, joint_states) have this many readers
   startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
   clock_period: 0.01        # [s] sim time between /clock messages (0: every step); 100 Hz like a rosbag2 --clock

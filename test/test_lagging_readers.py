@@ -29,7 +29,7 @@ from rclpy.node import Node
 from test.rosgraph import fresh_domain, ros_process
 from wmr_tracking.bag.storage import BagReader
 from wmr_tracking.launcher import resolve_executable
-from wmr_tracking.observer import Observer, run_depth
+from wmr_tracking.observer import OBSERVER_DEPTH, Observer
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.qos import STATE_QOS
 
@@ -56,8 +56,8 @@ def context(domain: int) -> Iterator[Context]:
         rclpy.shutdown(context=ctx)
 
 
-def burst(context: Context, depth: int) -> Observer:
-    """Publish states t_0 … t_STEPS while ``observer`` (of ``depth``) is not spun; then spin."""
+def burst(context: Context, depth: int, steps: int = STEPS) -> Observer:
+    """Publish states t_0 … t_steps while ``observer`` (of ``depth``) is not spun; then spin."""
     sim: Node = rclpy.create_node("burst_sim", context=context)
     observer = Observer(context, depth=depth)
     executor = SingleThreadedExecutor(context=context)
@@ -69,12 +69,16 @@ def burst(context: Context, depth: int) -> Observer:
             assert time.monotonic() < deadline, "the observer did not match"
             time.sleep(0.01)
         time.sleep(0.2)  # let the match settle on both sides
-        for k in range(STEPS + 1):
+        for k in range(steps + 1):
             pub.publish(
                 msgs.odometry(k * PERIOD_NS, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
             )
-        # everything delivered into the observer's history (acknowledged), none taken
-        assert pub.wait_for_all_acked(Duration(seconds=20)), "the burst was not delivered"
+        # everything delivered into the observer's history (acknowledged), none taken;
+        # beyond the reader's cap, samples stay unacknowledged
+        if steps < 5000:
+            assert pub.wait_for_all_acked(Duration(seconds=20)), "the burst was not delivered"
+        else:
+            time.sleep(2.0)
         # spin until the newest state is taken and nothing more comes for 0.5 s
         deadline = time.monotonic() + 20.0
         quiet_until = time.monotonic() + 0.5
@@ -83,7 +87,7 @@ def burst(context: Context, depth: int) -> Observer:
             executor.spin_once(timeout_sec=0.05)
             if observer.last_step_wall != before:
                 quiet_until = time.monotonic() + 0.5
-            elif observer.last_ns == STEPS * PERIOD_NS and time.monotonic() > quiet_until:
+            elif observer.last_ns == steps * PERIOD_NS and time.monotonic() > quiet_until:
                 break
         observer.decode()
         return observer
@@ -93,8 +97,8 @@ def burst(context: Context, depth: int) -> Observer:
         sim.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
 
 
-def test_observer_sized_for_the_run_loses_nothing(context: Context) -> None:
-    observer = burst(context, run_depth(STEPS))
+def test_observer_within_its_depth_loses_nothing(context: Context) -> None:
+    observer = burst(context, OBSERVER_DEPTH)
     assert sorted(observer.tables.odom) == [k * PERIOD_NS for k in range(STEPS + 1)]
     assert observer.last_ns == STEPS * PERIOD_NS
 
@@ -107,9 +111,17 @@ def test_the_old_depth_lost_the_oldest_states(context: Context) -> None:
     assert stamps == [k * PERIOD_NS for k in range(STEPS + 1 - 1000, STEPS + 1)]
 
 
-def test_run_depth() -> None:
-    assert run_depth(10) == 5000
-    assert run_depth(114_900) == 115_900
+def test_a_reader_holds_at_most_5000_whatever_its_depth(context: Context) -> None:
+    """Why the graph needs flow control: Fast DDS caps a reader's history at 5,000 samples.
+
+    A depth of 100,000 keeps only the newest 5,000 states of a 7,000-state burst not taken
+    in time, so a reader that must keep everything (the recorder) has the sim wait for it
+    (``recorder_window``) and takes its queue in batches (``wmr_tracking.ros.take``).
+    """
+    steps = 7000
+    observer = burst(context, 100_000, steps)
+    stamps = sorted(observer.tables.odom)
+    assert len(stamps) == 5000, (len(stamps), stamps[0], stamps[-1])
 
 
 @pytest.mark.graph

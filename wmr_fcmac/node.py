@@ -98,11 +98,11 @@ class FcmacNode(Node):
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
         self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
-        self.pub_fhat = self.create_publisher(Vector3Stamped, "fcmac/fhat", 10)
-        self.pub_E = self.create_publisher(Vector3Stamped, "fcmac/E_hat", 10)
-        self.pub_wnorm = self.create_publisher(Vector3Stamped, "fcmac/weights_norm", 10)
-        self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", 10)
-        self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", 10)
+        self.pub_fhat = self.create_publisher(Vector3Stamped, "fcmac/fhat", STATE_QOS)
+        self.pub_E = self.create_publisher(Vector3Stamped, "fcmac/E_hat", STATE_QOS)
+        self.pub_wnorm = self.create_publisher(Vector3Stamped, "fcmac/weights_norm", STATE_QOS)
+        self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", STATE_QOS)
+        self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", STATE_QOS)
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS, raw=True)

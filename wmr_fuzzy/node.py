@@ -59,8 +59,8 @@ class FuzzyNode(Node):
         self.pub_cmd = self.create_publisher(
             TwistStamped if stamped else Twist, "cmd_vel", STATE_QOS
         )
-        self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", 10)
-        self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", 10)
+        self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", STATE_QOS)
+        self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", STATE_QOS)
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, raw=True)

@@ -11,11 +11,18 @@ and each /clock costs every use_sim_time node a callback).
 
 lockstep: publish the state at t_k, wait for the torque that answers it, integrate to
 t_{k+1}. Deterministic. The first state is published once ``wait_for_subscribers``
-readers are matched, and re-published every ``startup_retry`` s until answered; later,
-without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
-graph survives a controller restart). At ``t_end`` it stops stepping; raising ``t_end``
-(or setting 0) at run time resumes it, with the answer to the last state if it came
-(so the run continues as if never stopped); a ``t_end`` already passed is refused.
+readers are matched, and re-published every ``startup_retry`` s until answered. Later, a
+slow answer never changes the trajectory: without an answer for ``answer_timeout`` s the
+sim looks for a publisher of the answer topic; while there is one (the controller is
+alive, only slow) it re-publishes the state (a restarted controller missed it) and waits
+on; only once there is none (the controller is gone) does it step with zero torque,
+counting ``unanswered_steps`` (the run is then no longer the lockstep trajectory, and
+``/wmr/sim_status`` says so). With ``recorder_window`` > 0 it also holds each new state
+while ``bag_record``'s progress (``/wmr/recorder_progress``) is more than that many steps
+behind, so a recording loses nothing however slow the recorder.
+At ``t_end`` it stops stepping; raising ``t_end`` (or setting 0) at run time resumes it,
+with the answer to the last state if it came (so the run continues as if never
+stopped); a ``t_end`` already passed is refused.
 realtime: the same start (the first state held until it is answered), then a step on
 every tick of a wall-clock (steady) timer at ``control_rate``, with the newest answer
 on ``wheel_torques_stamped`` held. An answer more than ``max_lag`` s of sim time behind
@@ -31,6 +38,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
@@ -38,7 +46,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from wmr_sim.dynamics import (
     DisturbanceStream,
@@ -50,11 +58,15 @@ from wmr_sim.dynamics import (
 )
 from wmr_sim.options import SimNodeOptions
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
-from wmr_tracking.ros.qos import STATE_QOS
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
+
+RECORDER_PROGRESS_TOPIC = "/wmr/recorder_progress"
+"""bag_record's progress (wmr_tracking.bag.recorder.PROGRESS_TOPIC)."""
 
 
 class SimNode(Node):
@@ -89,10 +101,16 @@ class SimNode(Node):
         self._published_wall = 0.0
         self._answered_once = False
         self._clock_ns = -1  # sim time of the last /clock
+        self.unanswered_steps = 0  # lockstep steps taken without an answer (controller gone)
+        self.recorder_ns = -1  # bag_record's progress [ns]
+        self.holding = False  # a new state integrated, held until the recorder catches up
+        self.recorder_holds = 0
 
-        self.pub_clock = self.create_publisher(ClockMsg, "/clock", 10)
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", STATE_QOS)
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self.pub_status = self.create_publisher(String, SIM_STATUS_TOPIC, PLAN_QOS)
+        self.create_subscription(Time, RECORDER_PROGRESS_TOPIC, self._on_recorder, PLAN_QOS)
         if self.options.mode == "realtime" or self.options.lockstep_input == "stamped":
             self.create_subscription(
                 JointState, "wheel_torques_stamped", self._on_torque_stamped, STATE_QOS, raw=True
@@ -100,6 +118,11 @@ class SimNode(Node):
         else:
             self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
         self.ignored_answers = 0
+        self._answer_topic = (
+            "wheel_torques_stamped"
+            if self.options.mode == "realtime" or self.options.lockstep_input == "stamped"
+            else "wheel_torques"
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         if self.options.mode == "realtime":
@@ -126,6 +149,7 @@ class SimNode(Node):
         self.get_logger().info(f"resuming at t = {self.t_ns / 1e9:g} s, {until}")
         if self.options.mode != "lockstep":
             return
+        self._publish_status()
         held, self._held = self._held, None
         if held is not None:
             self._step(held)  # the answer that came while stopped: as if never stopped
@@ -145,9 +169,42 @@ class SimNode(Node):
         """Sim time of the current state [ns]."""
         return self.k * self.period_ns
 
+    def status(self) -> SimStatus:
+        """Where the run is: the document of ``/wmr/sim_status``."""
+        return SimStatus(
+            t_ns=self.t_ns,
+            steps=self.k,
+            period_ns=self.period_ns,
+            t_end_s=float(self.options.t_end),
+            finished=self.finished,
+            mode=self.options.mode,
+            unanswered_steps=self.unanswered_steps,
+        )
+
+    def _publish_status(self) -> None:
+        self.pub_status.publish(String(data=self.status().to_json()))
+
+    def _recorder_behind(self) -> bool:
+        """Whether the recorder has not caught up with the state at ``t_ns`` (lockstep)."""
+        window = self.options.recorder_window
+        if window <= 0 or self.options.mode != "lockstep":
+            return False
+        return self.t_ns - self.recorder_ns > window * self.period_ns
+
+    def _on_recorder(self, msg: Time) -> None:
+        ns = int(msg.sec) * 1_000_000_000 + int(msg.nanosec)
+        if ns <= self.recorder_ns or ns > self.t_ns:
+            return  # not progress, or ahead of any state published: not the recorder's
+        self.recorder_ns = ns
+        if self.holding and not self._recorder_behind():
+            self.holding = False
+            self._publish_state()
+
     def _publish_state(self) -> None:
         s = self.state
         ns = self.t_ns
+        if ns == 0 and not self._answered_once:
+            self._publish_status()
         if ns == 0 or ns >= self._clock_ns + round(self.options.clock_period * 1e9):
             self._clock_ns = ns
             self.pub_clock.publish(msgs.clock(ns))
@@ -181,10 +238,20 @@ class SimNode(Node):
         self.state = self.integrator.step(self.state, tau, offset)
         self.k += 1
         t_end = self.options.t_end
-        self._publish_state()
+        if self._recorder_behind():
+            self.holding = True
+            self.recorder_holds += 1
+            self._published_wall = time.monotonic()
+        else:
+            self._publish_state()
         if t_end > 0.0 and self.t_ns >= round(t_end * 1e9):
             self.finished = True
-            self.get_logger().info(f"reached t_end = {t_end:g} s after {self.k} steps")
+            lockstep = (
+                "" if self.unanswered_steps == 0 else
+                f"; {self.unanswered_steps} steps without an answer: not the lockstep trajectory"
+            )  # fmt: skip
+            self.get_logger().info(f"reached t_end = {t_end:g} s after {self.k} steps{lockstep}")
+            self._publish_status()
             if self.options.mode == "realtime":
                 self.get_logger().info(self.realtime.summary())
 
@@ -246,6 +313,13 @@ class SimNode(Node):
         self._answered_once = True
 
     def _watchdog(self) -> None:
+        if self.holding:
+            self.get_logger().info(
+                f"holding t = {self.t_ns / 1e9:.3f} s: the recorder has every step up to "
+                f"t = {max(self.recorder_ns, 0) / 1e9:.3f} s",
+                throttle_duration_sec=5.0,
+            )
+            return
         if self.finished:
             return
         waited = time.monotonic() - self._published_wall
@@ -267,12 +341,28 @@ class SimNode(Node):
                 )
                 self._publish_state()
         elif self.options.mode == "lockstep" and waited >= self.options.answer_timeout:
+            self._answer_overdue(waited)
+
+    def _answer_overdue(self, waited: float) -> None:
+        """Lockstep, no answer for ``answer_timeout``: wait for a live controller, else step."""
+        controllers = self.count_publishers(self._answer_topic)
+        where = f"no {self._answer_topic} for {waited:.2f} s at t = {self.t_ns / 1e9:.3f} s"
+        if controllers > 0:
             self.get_logger().warn(
-                f"no wheel_torques for {waited:.2f} s at t = {self.t_ns / 1e9:.3f} s: "
-                "stepping with zero torque",
-                throttle_duration_sec=2.0,
+                f"{where}; it has {controllers} publisher(s): waiting (state re-published)",
+                throttle_duration_sec=5.0,
             )
-            self._step((0.0, 0.0))
+            self._publish_state()  # a controller that restarted has not seen it
+            return
+        self.unanswered_steps += 1
+        if self.unanswered_steps == 1:
+            self._publish_status()
+        self.get_logger().warn(
+            f"{where}, and nothing publishes it: stepping with zero torque (no longer the "
+            f"lockstep trajectory; {self.unanswered_steps} steps so)",
+            throttle_duration_sec=2.0,
+        )
+        self._step((0.0, 0.0))
 
     def _realtime_tick(self) -> None:
         if self.finished or not self._answered_once:

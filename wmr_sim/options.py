@@ -38,10 +38,20 @@ class SimNodeOptions:
         high=10.0,
     )
     answer_timeout: float = spec(
-        "lockstep: wall time without an answer before stepping with zero torque",
+        "lockstep: wall time without an answer before looking whether the controller is "
+        "still on the graph: while it is, the sim waits; once it is gone, it steps with zero "
+        "torque (and the run is no longer the lockstep trajectory)",
         "s",
         low=1e-3,
         high=3600.0,
+    )
+    recorder_window: int = spec(
+        "lockstep: hold the next state while the recorder (bag_record's progress) has not "
+        "written every per-step message of the states more than this many steps back; "
+        "0: do not wait for a recorder",
+        "steps",
+        low=0,
+        high=100_000,
     )
     wait_for_subscribers: tuple[float, float] = spec(
         "publish the first state only when odom and joint_states have at least "

@@ -52,6 +52,11 @@ RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
 # sim itself holds its first state until the recorder reads odom and joint_states).
 RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
+RECORDER_WINDOW = 1000
+"""With --record, the sim holds a state while the recorder is more than this many steps behind."""
+STALL_S = 60.0
+"""After the sim's end, waiting for the observer's or the recorder's last messages stops
+once none has come for this long [s] (the run is then reported incomplete)."""
 
 
 def package_prefix() -> Path:
@@ -110,6 +115,8 @@ def node_parameters(
         # and the recorder on both
         extra = 1.0 if recording else 0.0
         params.update(t_end=t_end, mode=mode, wait_for_subscribers=[3.0 + extra, 2.0 + extra])
+        if recording:
+            params["recorder_window"] = RECORDER_WINDOW
     else:
         params["use_sim_time"] = True
     return params
@@ -236,6 +243,16 @@ class Progress:
             rate = (sim_ns - ns0) / self.period_ns / (now - wall0) if now > wall0 else None
         self._sample = (now, sim_ns)
         line = format_progress(max(sim_ns, 0) / 1e9, self.total_s, rate)
+        self.stream.write("\r" + line.ljust(self._width))
+        self.stream.flush()
+        self._width = len(line)
+
+    def write(self, line: str) -> None:
+        """Rewrite the line with ``line`` (at most every ``interval_s``)."""
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.interval_s
         self.stream.write("\r" + line.ljust(self._width))
         self.stream.flush()
         self._width = len(line)
@@ -423,8 +440,11 @@ class GraphRun:
             self.children.start(name, args + ros_args(params))
 
     def wait(self, timeout: float) -> None:
-        """Spin until the observer has the state at the end, then a little longer.
+        """Spin until the sim reports its end, then until every step's messages are in.
 
+        The run's end is the sim's own report (``/wmr/sim_status``), never a stamp seen on
+        a topic. Then the observer waits for every message of every step, and with
+        ``record``, for the recorder's progress to reach the end (progress on a terminal).
         RuntimeError if a child fails or ``timeout`` [s] passes; StopRequestedError on a stop.
         """
         from wmr_tracking.ros.node_main import make_executor
@@ -434,7 +454,7 @@ class GraphRun:
         # spin_once in a loop: EventsExecutor's spin_until_future_complete stalled here
         next_check = 0.0
         switch_to_events = not self.single_process and self.executor_kind == "events"
-        while observer.last_ns < self.end_ns:
+        while not observer.sim_reached(self.end_ns):
             self.executor.spin_once(timeout_sec=0.05)
             if switch_to_events and observer.last_ns >= 0:
                 # stepping, so discovery is over: observe on the EventsExecutor, which takes
@@ -458,15 +478,45 @@ class GraphRun:
                 )
         if shown is not None:
             shown.close()
-        settle = time.monotonic() + 0.3  # let the last messages in flight arrive
-        while time.monotonic() < settle:
+        self._wait_for(
+            lambda: observer.missing_steps(self.period_ns, self.end_ns + self.period_ns),
+            "the observer",
+            wall0 + timeout,
+        )
+        if self.record is not None:
+            self._wait_for(
+                lambda: max(0, (self.end_ns - observer.recorder_ns) // self.period_ns),
+                "the recorder",
+                wall0 + timeout,
+            )
+
+    def _wait_for(self, missing: Callable[[], int], who: str, deadline: float) -> None:
+        """Spin until ``missing()`` steps is 0, or until it has not fallen for ``STALL_S``."""
+        left, changed, check = missing(), time.monotonic(), 0.0
+        while left > 0:
             self.executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now < check:
+                continue
+            check = now + 0.25
+            _check(self.children, self.stop)
+            now_left = missing()
+            if now_left < left:
+                left, changed = now_left, now
+            if self.shown is not None:
+                self.shown.write(f"launcher: waiting for {who}: {left:,} steps to go")
+            if now - changed > STALL_S or now > deadline:
+                break  # collect reports what is missing
+        if self.shown is not None:
+            self.shown.close()
 
     def collect(self) -> tuple[dict[str, Any], Any]:
         """Stop the recorder (it finalizes the bag), then the run's results and series."""
         if self.record is not None:
             # before the nodes, so that it can still take what is in flight
-            code = self.children.stop_all(grace=30.0, only=[RECORDER])[RECORDER]
+            # every step is written (wait): what is left to drain is short; the grace only
+            # guards against a recorder that hangs
+            code = self.children.stop_all(grace=120.0, only=[RECORDER])[RECORDER]
             if code != 0:
                 child = next(c for c in self.children.children if c.name == RECORDER)
                 raise RuntimeError(
@@ -474,7 +524,7 @@ class GraphRun:
                 )
         observer, period_ns, end_ns = self.observer, self.period_ns, self.end_ns
         series = observer.series(self.scenario)
-        missing = observer.missing_steps(period_ns, end_ns)
+        missing = observer.missing_steps(period_ns, end_ns + period_ns)
         steps = end_ns // period_ns
         # from the state at t_0 that started the stepping to the one at the end: `steps` steps
         wall = observer.last_step_wall - observer.start_wall
@@ -483,6 +533,9 @@ class GraphRun:
             self.scenario, series, steps=steps, end_ns=end_ns,
             source={**bag, "graph": self.graph}, wall_s=wall, steps_missing=missing,
         )  # fmt: skip
+        status = observer.sim_status
+        if self.mode == "lockstep" and status is not None:
+            results["unanswered_steps"] = status.unanswered_steps
         return results, series
 
     def close(self) -> None:
@@ -622,7 +675,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"metrics written to {args.json}")
     if args.record:
         print(f"bag written to {args.record}")
+    problem = run_problem(results)
+    if problem is not None:
+        print(f"launcher: {problem}", file=sys.stderr)
+        return 1
     return 0
+
+
+def run_problem(results: dict[str, Any]) -> str | None:
+    """Why a finished run is not the complete lockstep run it claims to be; None if it is."""
+    problems = []
+    if results.get("steps_missing"):
+        problems.append(
+            f"run incomplete: {results['steps_missing']:,} of {results['steps']:,} control "
+            "steps lack their odometry, joint state or command"
+        )
+    if results.get("unanswered_steps"):
+        problems.append(
+            f"{results['unanswered_steps']:,} steps were taken without the controller's "
+            "answer (it was gone): not the lockstep trajectory"
+        )
+    return "; ".join(problems) or None
 
 
 def _remove_temporary(log_dir: Path, given: Path | None) -> None:

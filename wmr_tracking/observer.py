@@ -8,28 +8,44 @@ reader decodes them), so that observing costs the loop as little as possible.
 
 Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
 so an observer that falls behind (the launcher's Python executor, on a busy machine)
-loses the oldest messages it has not taken once ``depth`` of them are queued. The
-launcher therefore asks for a depth that holds the whole run (``run_depth``): the
-messages are kept until the end anyway, so a deep queue costs no more memory.
+loses the oldest messages it has not taken once 5,000 of them are queued (Fast DDS's
+cap per reader, whatever the depth). Each callback therefore takes everything its
+subscription holds (``wmr_tracking.ros.take``), a few µs a message, and the launcher
+waits after the sim's end until every step is in (``missing_steps``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
+from functools import partial
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
 from wmr_tracking.ros.reference import PlanHolder
+from wmr_tracking.ros.take import take_queued
 from wmr_tracking.series import RunTables, TrackingSeries
+
+_PER_STEP = (
+    ("odom", Odometry, "odom"),
+    ("joints", JointState, "joint_states"),
+    ("cmd", TwistStamped, "cmd_vel"),
+    ("fhat", Vector3Stamped, "fcmac/fhat"),
+    ("E", Vector3Stamped, "fcmac/E_hat"),
+)
+"""RunTables' table, the message type and the topic of each per-step subscription."""
 
 OBSERVER_DEPTH = STATE_DEPTH
 """Default history depth of the per-step subscriptions [messages] (the publishers')."""
@@ -66,18 +82,39 @@ class Observer(Node):
         self.first_ns = -1
         self.start_wall = 0.0
         self.last_step_wall = 0.0
+        self.sim_status: SimStatus | None = None
+        """The sim's newest report (``/wmr/sim_status``)."""
+        self.recorder_ns = -1
+        """bag_record's progress: it has every per-step message up to this sim time [ns]."""
         self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom_raw, qos, raw=True)
-        self.create_subscription(
-            JointState, "joint_states", self._raw["joints"].append, qos, raw=True
-        )
-        self.create_subscription(TwistStamped, "cmd_vel", self._raw["cmd"].append, qos, raw=True)
-        self.create_subscription(
-            Vector3Stamped, "fcmac/fhat", self._raw["fhat"].append, qos, raw=True
-        )
-        self.create_subscription(
-            Vector3Stamped, "fcmac/E_hat", self._raw["E"].append, qos, raw=True
-        )
+        self.create_subscription(String, SIM_STATUS_TOPIC, self._on_sim_status, PLAN_QOS)
+        self.create_subscription(Time, "/wmr/recorder_progress", self._on_recorder, PLAN_QOS)
+        self._subs: dict[str, Subscription] = {}
+        for table, cls, topic in _PER_STEP:
+            self._subs[table] = self.create_subscription(
+                cls, topic, partial(self._on_raw, table), qos, raw=True
+            )
+
+    def _on_raw(self, table: str, data: bytes) -> None:
+        """Keep this message and every one its subscription holds (``ros.take``)."""
+        keep = self._on_odom_raw if table == "odom" else self._raw[table].append
+        keep(data)
+        for queued, _ in take_queued(self._subs[table]):
+            keep(queued)
+
+    def _on_sim_status(self, msg: String) -> None:
+        try:
+            self.sim_status = SimStatus.from_json(msg.data)
+        except ValueError as err:
+            self.get_logger().warn(f"ignoring {SIM_STATUS_TOPIC}: {err}", throttle_duration_sec=5.0)
+
+    def _on_recorder(self, msg: Time) -> None:
+        self.recorder_ns = max(self.recorder_ns, int(msg.sec) * 1_000_000_000 + int(msg.nanosec))
+
+    def sim_reached(self, end_ns: int) -> bool:
+        """Whether the sim reported that it stopped at ``end_ns`` or later."""
+        status = self.sim_status
+        return status is not None and status.finished and status.t_ns >= end_ns
 
     def _on_odom_raw(self, data: bytes) -> None:
         self._raw["odom"].append(data)

@@ -1,7 +1,9 @@
 """Command lines ``bag_record`` and ``bag_play`` (also ``python -m wmr_tracking.bag.cli``).
 
 Exit codes: 0 on success or a clean stop (SIGINT, SIGTERM), 1 when the bag cannot be
-written or read (the reason on one line of stderr), 2 for bad usage. Arguments after
+written or read (the reason on one line of stderr), or when ``bag_record`` finds a step
+missing on a per-step topic (``bag incomplete: /odom 13,479 of 40,001 stamps``), 2 for
+bad usage. Arguments after
 ``--ros-args`` go to rclpy. DDS discovery stays on this machine
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless the environment says otherwise.
 """
@@ -161,7 +163,21 @@ def record_main(argv: Sequence[str] | None = None) -> int:
         f"{len(recorder.recorded_topics)} topics to {ns.output}",
         file=sys.stderr,
     )
-    return 0
+    return _report_completeness(parser.prog, recorder)
+
+
+def _report_completeness(prog: str, recorder: Any) -> int:
+    """Say whether the per-step topics hold every step; 1 if some are missing."""
+    from wmr_tracking.bag import completeness
+
+    found = recorder.completeness()
+    if found is None:
+        return 0
+    text = completeness.describe(found)
+    if recorder.unparsable:
+        text += f" ({recorder.unparsable} per-step messages had no readable stamp)"
+    print(f"{prog}: {text}", file=sys.stderr, flush=True)
+    return 1 if completeness.incomplete(found) else 0
 
 
 def play_parser() -> argparse.ArgumentParser:

@@ -8,8 +8,18 @@ so a latched message published before the recorder started is still captured. Th
 offered profiles and the type hash go into the bag. Each message is stored with its
 receive time from the middleware (``received_timestamp``) [ns since the epoch].
 
+Completeness. Reliable KEEP_LAST has no flow control, so the recorder tells the graph how
+far it is: on ``PROGRESS_TOPIC`` (builtin_interfaces/Time, latched) it publishes, every
+``PROGRESS_PERIOD_S``, the sim time up to which it has written every message of the
+per-step topics it records (``completeness.STEP_TOPICS``: the oldest of their newest
+stamps). A lockstep sim with ``recorder_window`` > 0 holds its next state while it is
+more than that many steps ahead of this figure, so the graph slows to the recorder's
+pace instead of overrunning it. The recorder also keeps every stamp of those topics, and
+:meth:`BagRecorder.completeness` counts them against the run's grid (from the sim's own
+``/wmr/sim_status``, else the launcher's ``/wmr/run_info``, when recorded).
+
 :func:`record` spins the node until told to stop, then drains what the middleware has
-already received, and finalizes the bag.
+already received, for as long as messages keep coming, and finalizes the bag.
 """
 
 from __future__ import annotations
@@ -19,12 +29,18 @@ from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rosbags.interfaces import QosDurability, QosReliability
+from std_msgs.msg import String
 
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
+from wmr_tracking.bag import completeness
+from wmr_tracking.bag.completeness import STEP_TOPICS, TopicCount
 from wmr_tracking.bag.qos import adapt_request_to_offers
 from wmr_tracking.bag.ros_common import (
     UnknownTypeError,
@@ -35,25 +51,35 @@ from wmr_tracking.bag.ros_common import (
     node_logger,
     to_rclpy_qos,
 )
+from wmr_tracking.bag.series import RUN_INFO_TOPIC, RunInfo
 from wmr_tracking.bag.storage import BagWriteError, BagWriter, find_message_definition
+from wmr_tracking.ros import cdr
+from wmr_tracking.ros.take import take_queued
 
 DISCOVERY_PERIOD_S = 0.5
 """How often the graph is polled for new topics [s]."""
 
-SUBSCRIPTION_DEPTH = 100_000
+SUBSCRIPTION_DEPTH = 5000
 """History depth of each subscription [messages]; discovery does not carry the publishers'.
 
 Reliable KEEP_LAST has no flow control: a recorder that falls behind loses the oldest
-messages it has not taken beyond this depth (with 1000, ``make demo`` lost 653 of its
-11,490 steps in bursts on a loaded machine). The queue costs memory only while the
-recorder is behind; 100,000 is about a whole fig9_a run at 1 kHz.
+messages it has not taken beyond this depth, and Fast DDS keeps at most 5,000 samples per
+reader whatever depth is asked (``wmr_tracking.ros.take``). So a recorded lockstep sim
+holds its states while the recorder is ``recorder_window`` steps behind (``PROGRESS_TOPIC``).
 """
 
-DRAIN_TIMEOUT_S = 30.0
-"""Longest time spent, after a stop, taking messages the middleware already holds [s]."""
+DRAIN_IDLE_S = 0.5
+"""The drain ends once no message received before the stop has come for this long [s]."""
 
-DRAIN_IDLE_S = 0.25
-"""The drain ends once no message has come for this long [s] of continuous spinning."""
+PROGRESS_TOPIC = "/wmr/recorder_progress"
+"""Where the recorder says up to which sim time it has every per-step message."""
+
+PROGRESS_PERIOD_S = 0.02
+"""How often the progress is published while it advances [s of wall time]."""
+
+PROGRESS_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 _IDLE_WAIT_S = 0.05
 
@@ -76,7 +102,18 @@ class BagRecorder(Node):
         self._wanted = None if topics is None else {absolute_topic(t) for t in topics}
         self._depth = depth
         self._subscriptions_by_topic: dict[str, Subscription] = {}
-        self._ignored: set[str] = set()
+        self._ignored: set[str] = {PROGRESS_TOPIC}
+        self.stamps: dict[str, set[int]] = {}
+        """Every header stamp written on each per-step topic [ns]."""
+        self._newest: dict[str, int] = {}
+        self._prefix: dict[str, int] = {}
+        self.unparsable = 0
+        """Per-step messages written whose stamp could not be read."""
+        self.sim_status: SimStatus | None = None
+        self.run_info: RunInfo | None = None
+        self._progress_pub = self.create_publisher(Time, PROGRESS_TOPIC, PROGRESS_QOS)
+        self._progress_sent = -2
+        self._progress_timer = self.create_timer(PROGRESS_PERIOD_S, self.publish_progress)
         self.received = 0
         """Messages received (and written) so far."""
         self.last_stamp_ns = 0
@@ -166,6 +203,20 @@ class BagRecorder(Node):
         )
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+        """Write this message, then whatever else the subscription already holds.
+
+        Taking the queued messages here, up to ``TAKE_BATCH``, spares the executor's
+        round trip per message (most of a Python recorder's cost), so a recorder that
+        fell behind catches up several times faster than it fell behind
+        (``wmr_tracking.ros.take``).
+        """
+        self._write(topic, data, info)
+        sub = self._subscriptions_by_topic.get(topic)
+        if sub is not None and self.failure is None:
+            for queued, queued_info in take_queued(sub):
+                self._write(topic, queued, queued_info)
+
+    def _write(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
         if self.failure is not None:
             return
         stamp = info.get("received_timestamp") or time.time_ns()
@@ -176,35 +227,116 @@ class BagRecorder(Node):
             return
         self.received += 1
         self.last_stamp_ns = int(stamp)
+        if topic in STEP_TOPICS:
+            self._note_stamp(topic, data)
+        elif topic in (SIM_STATUS_TOPIC, RUN_INFO_TOPIC):
+            self._note_report(topic, data)
+
+    def _note_stamp(self, topic: str, data: bytes) -> None:
+        try:
+            ns = cdr.stamp_ns(data)
+        except ValueError:
+            self.unparsable += 1
+            return
+        self.stamps.setdefault(topic, set()).add(ns)
+        if ns > self._newest.get(topic, -1):
+            self._newest[topic] = ns
+
+    def _note_report(self, topic: str, data: bytes) -> None:
+        try:
+            text = deserialize_message(data, String).data
+            if topic == SIM_STATUS_TOPIC:
+                self.sim_status = SimStatus.from_json(text)
+            else:
+                self.run_info = RunInfo.from_json(text)
+        except Exception as exc:  # any bad bytes: a warning, not a crash
+            self._log.warning(f"{topic}: unreadable report ({exc})", throttle_duration_sec=5.0)
+
+    def _written_up_to(self, topic: str) -> int:
+        """The newest stamp [ns] of ``topic`` up to which no step of it is missing (-1: none).
+
+        With the sim's period (its status), the stamps from t_0 on without a gap; without
+        it, the newest stamp (gaps are then found only by :meth:`completeness`).
+        """
+        if topic not in self._newest:
+            return -1
+        if self.sim_status is None:
+            return self._newest[topic]
+        period, stamps = self.sim_status.period_ns, self.stamps[topic]
+        ns = self._prefix.get(topic, -period)
+        while ns + period in stamps:
+            ns += period
+        self._prefix[topic] = ns
+        return ns
+
+    @property
+    def progress_ns(self) -> int:
+        """Sim time [ns] up to which every recorded per-step topic is written (-1: none)."""
+        recorded = [t for t in STEP_TOPICS if t in self._subscriptions_by_topic]
+        if not recorded:
+            return -1
+        return min(self._written_up_to(t) for t in recorded)
+
+    def publish_progress(self) -> None:
+        """Publish ``progress_ns`` on ``PROGRESS_TOPIC`` if it changed."""
+        ns = self.progress_ns
+        if ns != self._progress_sent and ns >= 0:
+            self._progress_sent = ns
+            self._progress_pub.publish(Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
+
+    def completeness(self) -> list[TopicCount] | None:
+        """Counts of the per-step topics against the run's grid; None without a grid.
+
+        The grid is the sim's (its status, once it reached its end), else the launcher's
+        run info; without either, the period is the stamps' own and the end is the newest
+        stamp, so only gaps are found, not a cut end.
+        """
+        topics = [t for t in STEP_TOPICS if t in self._subscriptions_by_topic]
+        if not topics:
+            return None
+        status, info = self.sim_status, self.run_info
+        if status is not None and status.finished:
+            period, end = status.period_ns, status.t_ns
+        elif info is not None:
+            period, end = info.period_ns, round(info.t_end_s * 1e9)
+        else:
+            inferred = completeness.infer_period(self.stamps.get(topics[0], set()))
+            if inferred is None:
+                return None
+            period, end = inferred, max(self._newest.values(), default=0)
+        return completeness.counts(self.stamps, period, end, topics)
 
     def stop_discovery(self) -> None:
         """Stop polling the graph (before draining)."""
         self._timer.cancel()  # type: ignore[no-untyped-call, unused-ignore]
 
 
-def drain(
-    executor: SingleThreadedExecutor,
-    recorder: BagRecorder,
-    timeout_s: float,
-    idle_s: float = DRAIN_IDLE_S,
-) -> None:
+def make_executor(kind: str, context: Context) -> Any:
+    """The recorder's executor: rclpy's EventsExecutor (``events``) or SingleThreadedExecutor."""
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
+
+
+def drain(executor: Any, recorder: BagRecorder, idle_s: float = DRAIN_IDLE_S) -> None:
     """Take every message received before the stop: until none of those came for ``idle_s``.
 
+    There is no other limit: a recorder that fell behind takes its whole backlog.
     Idleness is wall time without a message received before the stop, not a count of
     empty spins: a spin can wake for something else (a guard condition, the cancelled
     discovery timer) while a recorder that fell behind a fast graph still has thousands
     of messages queued. Messages that arrive after the stop are written too, but do not
-    prolong the drain (a node that keeps publishing would otherwise hold it for
-    ``timeout_s``).
+    prolong the drain (a node that keeps publishing would otherwise hold it for ever).
     """
     recorder.stop_discovery()
     stop_ns = time.time_ns()
-    start = time.monotonic()
-    deadline = start + timeout_s
-    count, changed = recorder.received, start
+    count, changed = recorder.received, time.monotonic()
     while recorder.failure is None:
-        now = time.monotonic()
-        if now >= deadline or now - changed >= idle_s:
+        if time.monotonic() - changed >= idle_s:
             break
         executor.spin_once(timeout_sec=_IDLE_WAIT_S)
         if recorder.received != count:
@@ -220,6 +352,7 @@ def record(
     context: Context,
     should_stop: Callable[[], bool],
     discovery_period_s: float = DISCOVERY_PERIOD_S,
+    executor_kind: str = "single",
 ) -> BagRecorder:
     """Record until ``should_stop()``; drain, then finalize the bag.
 
@@ -227,13 +360,14 @@ def record(
     stopped the recording, after which the bag is left unfinished.
     """
     recorder = BagRecorder(writer, topics, context=context, discovery_period_s=discovery_period_s)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(executor_kind, context)
     executor.add_node(recorder)
     try:
         while not should_stop() and recorder.failure is None and context.ok():
             executor.spin_once(timeout_sec=0.1)
         if context.ok():
-            drain(executor, recorder, DRAIN_TIMEOUT_S)
+            drain(executor, recorder)
+            recorder.publish_progress()
     finally:
         executor.shutdown(timeout_sec=1.0)
         recorder.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
