@@ -205,8 +205,9 @@ def test_fuzzy_skips_non_finite_odometry(harness: Harness, bad: float) -> None:
     rig.plan(path)
     rig.odom(odom(0, 0.0, 0.1, 0.0))
     rig.pub_odom.publish(odom(10 * MS, bad, 0.1, 0.0))
-    line = harness.wait_log("fuzzy_node", "skipping odometry", ERROR)
-    assert "non-finite" in line
+    line = harness.wait_log("fuzzy_node", "rejected a message on odom", ERROR)
+    assert "non-finite" in line and line.endswith("(1 rejected on odom so far)")
+    assert rig.node.rejected_messages == {"odom": 1}
     rig.odom(odom(20 * MS, 0.01, 0.1, 0.0))
     harness.spin_for(0.05)
     assert stamps(rig.cmd) == [0, 20 * MS]  # nothing for the bad one
@@ -220,8 +221,10 @@ def test_fuzzy_skips_stale_odometry(harness: Harness) -> None:
     rig.plan(path_msg(line_plan()))
     rig.odom(odom(50 * MS, 0.0, 0.0, 0.0))
     rig.pub_odom.publish(odom(40 * MS, 0.0, 0.0, 0.0))
-    harness.wait_log("fuzzy_node", "skipping stale odometry", WARN)
-    assert stamps(rig.cmd) == [50 * MS]
+    harness.wait_log(
+        "fuzzy_node", "odom: stamp 0.040 s is earlier than the last state 0.050 s", ERROR
+    )
+    assert stamps(rig.cmd) == [50 * MS] and rig.node.rejected_messages == {"odom": 1}
 
 
 def test_fuzzy_publishes_nothing_without_a_plan(harness: Harness) -> None:
@@ -388,31 +391,33 @@ def nan_case(kind: str, ns: int) -> dict[str, Any]:
 
 
 FAULTS = {
-    "odom_nan": "bad odometry",
-    "odom_inf_twist": "bad odometry",
-    "joints_nan": "bad joint_states",
-    "joints_inf": "bad joint_states",
-    "joint_missing": "bad joint_states: joint_states has no joint 'left_wheel_joint'",
-    "cmd_nan": "bad cmd_vel",
-    "cmd_inf": "bad cmd_vel",
+    "odom_nan": ("odom", "odometry has a non-finite value"),
+    "odom_inf_twist": ("odom", "odometry has a non-finite value"),
+    "joints_nan": ("joint_states", "joint_states has a non-finite value"),
+    "joints_inf": ("joint_states", "joint_states has a non-finite value"),
+    "joint_missing": ("joint_states", "joint_states has no joint 'left_wheel_joint'"),
+    "cmd_nan": ("cmd_vel", "cmd_vel has a non-finite value"),
+    "cmd_inf": ("cmd_vel", "cmd_vel has a non-finite value"),
 }
 
 
 @pytest.mark.parametrize("kind", sorted(FAULTS))
-def test_fcmac_answers_bad_input_with_zero_torque(harness: Harness, kind: str) -> None:
+def test_fcmac_rejects_bad_input_and_answers_the_valid_one(harness: Harness, kind: str) -> None:
     rig = FcmacRig(harness)
     rig.send(0)
     assert max(map(abs, torque_of(rig.tau[0]))) > 1.0
-    rig.send(MS, **nan_case(kind, MS))
-    line = harness.wait_log("fcmac_node", FAULTS[kind], ERROR)
-    assert "publishing zero torque" in line
+    topic, reason = FAULTS[kind]
+    rig.send(MS, answers=0, **nan_case(kind, MS))
+    harness.spin_until(lambda: rig.node.rejected_messages == {topic: 1}, "the rejection")
+    line = harness.wait_log("fcmac_node", f"rejected a message on {topic}: {reason}", ERROR)
+    assert line.endswith(f"(1 rejected on {topic} so far)")
+    harness.spin_for(0.1)
+    assert len(rig.stamped) == 1  # the bad message answers nothing
+    rig.send(MS)  # the state's valid messages: answered by the controller
     rig.send(2 * MS)
     harness.spin_for(0.05)
-    # one answer per stamp: zero for the bad one, and the controller goes on afterwards
-    assert [torque_of(m) for m in rig.tau][1] == (0.0, 0.0)
-    assert len(rig.tau) == 3
-    assert all(math.isfinite(v) for m in rig.tau for v in m.data)
-    assert max(map(abs, torque_of(rig.tau[2]))) > 1.0
+    assert stamps(rig.stamped) == [0, MS, 2 * MS]
+    assert all(math.isfinite(v) and v != 0.0 for m in rig.tau for v in m.data)
 
 
 def test_fcmac_zero_torque_when_odometry_stale(harness: Harness) -> None:
@@ -584,7 +589,7 @@ def scenario_file(tmp_path: Path, rate: float) -> str:
     return str(path)
 
 
-def test_sim_lockstep_plain_non_finite_torque_steps_with_zero(harness: Harness) -> None:
+def test_sim_lockstep_plain_rejects_non_finite_or_odd_torques(harness: Harness) -> None:
     sim: SimNode = harness.add(
         SimNode(
             harness.context,
@@ -597,18 +602,18 @@ def test_sim_lockstep_plain_non_finite_torque_steps_with_zero(harness: Harness) 
     harness.spin_until(lambda: len(states) >= 1, "the first state")
     pub.publish(msgs.torques(5.0, -5.0))
     harness.spin_until(lambda: sim.k == 1, "step 1")
-    bad = Float64MultiArray(data=[math.nan, 1.0])
-    pub.publish(bad)
-    harness.spin_until(lambda: sim.k == 2, "step 2")
-    line = harness.wait_log("sim_node", "ignoring wheel_torques", ERROR)
-    assert "applying zero torque" in line
+    pub.publish(Float64MultiArray(data=[math.nan, 1.0]))
     pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
-    harness.spin_until(lambda: sim.k == 3, "step 3")
-    harness.spin_until(lambda: len(states) >= 4, "the states")
+    harness.spin_until(lambda: sim.rejected_messages == {"wheel_torques": 2}, "the rejections")
+    line = harness.wait_log("sim_node", "rejected a message on wheel_torques", ERROR)
+    assert "non-finite" in line and len(harness.log_lines("sim_node", ERROR)) == 1
+    assert sim.k == 1  # neither steps the sim
+    pub.publish(msgs.torques(1.0, 2.0))
+    harness.spin_until(lambda: sim.k == 2, "step 2")
+    harness.spin_until(lambda: len(states) >= 3, "the states")
     efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
     assert efforts[1 * MS] == (5.0, -5.0)
-    assert efforts[2 * MS] == (0.0, 0.0)
-    assert efforts[3 * MS] == (0.0, 0.0)
+    assert efforts[2 * MS] == (1.0, 2.0)
     assert all(math.isfinite(v) for m in states for v in m.position)
 
 
@@ -633,18 +638,21 @@ def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -
     pub.publish(msgs.stamped_torques(0, names, 5.0, -5.0))
     harness.spin_for(0.3)
     assert sim.k == 1 and sim.ignored_answers == 2
-    bad = msgs.stamped_torques(1 * MS, names, math.nan, 1.0)
-    pub.publish(bad)
+    # a non-finite answer, or one naming other joints, is rejected: the sim waits
+    pub.publish(msgs.stamped_torques(1 * MS, names, math.nan, 1.0))
+    pub.publish(msgs.stamped_torques(1 * MS, ("left", "right"), 1.0, 2.0))
+    harness.spin_until(
+        lambda: sim.rejected_messages == {"wheel_torques_stamped": 2}, "the rejections"
+    )
+    line = harness.wait_log("sim_node", "rejected a message on wheel_torques_stamped", ERROR)
+    assert "non-finite" in line and len(harness.log_lines("sim_node", ERROR)) == 1
+    assert sim.k == 1 and sim.ignored_answers == 2
+    pub.publish(msgs.stamped_torques(1 * MS, names, 1.0, 2.0))
     harness.spin_until(lambda: sim.k == 2, "step 2")
-    line = harness.wait_log("sim_node", "ignoring wheel_torques_stamped", ERROR)
-    assert "applying zero torque" in line
-    pub.publish(msgs.stamped_torques(2 * MS, ("left", "right"), 1.0, 2.0))
-    harness.spin_until(lambda: sim.k == 3, "step 3")
-    harness.spin_until(lambda: len(states) >= 4, "the states")
+    harness.spin_until(lambda: len(states) >= 3, "the states")
     efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
     assert efforts[1 * MS] == (5.0, -5.0)
-    assert efforts[2 * MS] == (0.0, 0.0)
-    assert efforts[3 * MS] == (0.0, 0.0)
+    assert efforts[2 * MS] == (1.0, 2.0)
 
 
 @pytest.mark.parametrize(("period", "expected"), [(0.003, [0, 3, 6]), (0.0, list(range(8)))])

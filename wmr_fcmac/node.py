@@ -17,9 +17,14 @@ Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped
 ``fcmac/weights_norm`` (x = ‖w_f‖, y = ‖w_g‖), ``fcmac/error_phi`` and
 ``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
 
-Faults: NaN/inf or a missing joint → zero torque for that step, with an error log;
-no odometry for ``odom_timeout`` s of wall time → zero torque, with one warning per stall
-(and an info line when odometry comes back);
+Bad input: a message that does not parse strictly, holds a non-finite value or lacks the
+joint, or is stamped outside the window of ``wmr_tracking.ros.guard`` (off the control
+grid, or more than ``STAMP_WINDOW_S`` ahead of the last answered state) is rejected:
+counted in ``rejected_messages`` by topic, logged (throttled), and it answers nothing (the
+state it claims is answered when its valid messages come; a lockstep sim waits for them).
+Faults: a non-finite torque from the controller → zero torque for that step; no odometry
+for ``odom_timeout`` s of wall time → zero torque, with one warning per stall (and an
+info line when odometry comes back);
 no plan yet → no answer (the sim waits at start).
 """
 
@@ -48,6 +53,7 @@ from wmr_fcmac.options import FcmacNodeOptions
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.guard import Rejections, StampGate
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
@@ -63,6 +69,9 @@ INPUT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 # one period per answer there delayed fig9_a's convergence by 4 s with 20 % of the states
 # skipped, and lost it with 40 %); a longer gap (a stalled graph) counts as this much [s].
 MAX_STEP_S = 0.1
+# States whose three messages are not all in yet, kept per input (the oldest dropped first):
+# in lockstep one is in flight, so a longer queue is someone else's messages.
+MAX_PENDING = 64
 
 
 class FcmacNode(Node):
@@ -95,6 +104,8 @@ class FcmacNode(Node):
         self._active = False
         self.stalled = False
         self.stalls = 0
+        self.rejections = Rejections(self.get_logger())
+        self.gate = StampGate(self.period_ns)  # anchored on the last answered state
 
         self.pub_tau = self.create_publisher(Float64MultiArray, "wheel_torques", STATE_QOS)
         self.pub_tau_stamped = self.create_publisher(JointState, "wheel_torques_stamped", STATE_QOS)
@@ -122,49 +133,70 @@ class FcmacNode(Node):
 
     # ---- inputs -------------------------------------------------------------------
 
+    @property
+    def rejected_messages(self) -> dict[str, int]:
+        """How many messages each topic had rejected (malformed, non-finite, bad stamp)."""
+        return self.rejections.counts
+
     def _on_odom(self, data: bytes) -> None:
+        try:
+            ns, _, _, theta, _, dtheta = cdr.odometry_state(data)
+        except ValueError as err:
+            self.rejections.reject("odom", str(err))
+            return
+        if not self._admit("odom", ns):
+            return
         now = time.monotonic()
         if self.stalled:
             self.stalled = False
             self.get_logger().info(f"odometry back after {now - self._odom_wall:.2f} s")
         self._odom_wall = now
-        try:
-            ns, _, _, theta, _, dtheta = cdr.odometry_state(data)
-        except ValueError as err:
-            self._bad_input(f"bad odometry: {err}", data)
-            return
-        self._odom[ns] = (theta, dtheta)
-        self._try_step(ns)
+        self._keep(self._odom, ns, (theta, dtheta))
 
     def _on_joints(self, data: bytes) -> None:
         try:
             ns, phi1, dphi1 = cdr.joint_position_velocity(data, self._options.config.left_joint)
         except ValueError as err:
-            self._bad_input(f"bad joint_states: {err}", data)
+            self.rejections.reject("joint_states", str(err))
             return
-        self._joints[ns] = (phi1, dphi1)
-        self._try_step(ns)
+        if self._admit("joint_states", ns):
+            self._keep(self._joints, ns, (phi1, dphi1))
 
     def _on_cmd_stamped(self, data: bytes) -> None:
         try:
             ns, v, w = cdr.twist_stamped_values(data)
         except ValueError as err:
-            self._bad_input(f"bad cmd_vel: {err}", data)
+            self.rejections.reject("cmd_vel", str(err))
             return
-        self._cmd[ns] = (v, w)
-        self._try_step(ns)
+        if self._admit("cmd_vel", ns):
+            self._keep(self._cmd, ns, (v, w))
 
     def _on_cmd(self, msg: Twist) -> None:
         try:
             self._latest_cmd = msgs.twist_values(msg)
         except ValueError as err:
-            self.get_logger().error(f"ignoring cmd_vel: {err}", throttle_duration_sec=1.0)
+            self.rejections.reject("cmd_vel", str(err))
+
+    def _admit(self, topic: str, ns: int) -> bool:
+        """Whether a state stamp is one to buffer: in the window, and not answered yet."""
+        reason = self.gate.check(ns)
+        if reason is not None:
+            self.rejections.reject(topic, reason)
+            return False
+        # answered already (the sim re-publishes its first state until it is answered)
+        return not (self.gate.anchored() and ns <= self.answered_ns)
+
+    def _keep(
+        self, buffer: dict[int, tuple[float, float]], ns: int, value: tuple[float, float]
+    ) -> None:
+        buffer[ns] = value
+        while len(buffer) > MAX_PENDING:
+            del buffer[next(iter(buffer))]
+        self._try_step(ns)
 
     # ---- the step -----------------------------------------------------------------
 
     def _try_step(self, ns: int) -> None:
-        if ns <= self.answered_ns:
-            return
         odom = self._odom.get(ns)
         joints = self._joints.get(ns)
         cmd = self._cmd.get(ns) if self._options.config.use_stamped else self._latest_cmd
@@ -200,25 +232,15 @@ class FcmacNode(Node):
 
     def _forget_up_to(self, ns: int) -> None:
         self.answered_ns = ns
+        self.gate.take(ns)
         for buffer in (self._odom, self._joints, self._cmd):
             for key in [k for k in buffer if k <= ns]:
                 del buffer[key]
 
-    def _bad_input(self, what: str, data: bytes) -> None:
-        """A message that cannot be used: the step it is stamped with gets zero torque."""
-        try:
-            ns = cdr.stamp_ns(data)
-        except ValueError:
-            self.get_logger().error(f"{what}; no stamp to answer", throttle_duration_sec=1.0)
-            return
-        self._fault(what, ns)
-
     def _fault(self, what: str, ns: int) -> None:
-        """Log the fault and answer the step with zero torque (the safe reaction)."""
+        """Log the controller's fault and answer the step with zero torque (the safe reaction)."""
         self.get_logger().error(f"{what}; publishing zero torque", throttle_duration_sec=1.0)
-        if ns > self.answered_ns:
-            self._forget_up_to(ns)
-            self._publish_torques(ns, (0.0, 0.0))
+        self._publish_torques(ns, (0.0, 0.0))
 
     def _publish_torques(self, ns: int, tau: tuple[float, float]) -> None:
         """The answer to the state at ``ns``, on both torque topics."""

@@ -12,7 +12,11 @@ geometry_msgs/TwistStamped (linear.x = v_c [m/s], angular.z = w_c [rad/s]), or T
 Diagnostics, every ``diagnostics_every`` steps:
 ``fuzzy/posture_error`` (Vector3Stamped: x = x_e [m], y = y_e [m], z = θe [rad], eq. 12)
 and ``fuzzy/delta_u`` (Vector3Stamped: x = Δv [m/s], y = Δw [rad/s], z = d_e [m]).
-Without a valid plan it publishes nothing; bad or stale odometry is logged and skipped.
+Without a valid plan it publishes nothing. Odometry that does not parse strictly, holds
+a non-finite value or is stamped outside the window of ``wmr_tracking.ros.guard`` (off
+the control grid, earlier than the last answered state, or more than ``STAMP_WINDOW_S``
+ahead of it) is rejected: counted in ``rejected_messages`` by topic, logged (throttled),
+not answered.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from wmr_fuzzy.options import FuzzyNodeOptions
 from wmr_tracking.composition import follow_rule_table
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.guard import Rejections, StampGate
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
@@ -55,6 +60,8 @@ class FuzzyNode(Node):
         )
         self.last_ns = -1
         self.steps = 0
+        self.rejections = Rejections(self.get_logger())
+        self.gate = StampGate(scenario.sim.period_ns)
         stamped = self._options.config.use_stamped
         self.pub_cmd = self.create_publisher(
             TwistStamped if stamped else Twist, "cmd_vel", STATE_QOS
@@ -69,22 +76,25 @@ class FuzzyNode(Node):
         self.compensator = FuzzyCompensator(cfg)
         self.get_logger().info(f"kinematic controller now {cfg.label}")
 
+    @property
+    def rejected_messages(self) -> dict[str, int]:
+        """How many messages each topic had rejected (malformed, non-finite, bad stamp)."""
+        return self.rejections.counts
+
     def _on_odom(self, data: bytes) -> None:
-        if self.plan.reference is None:
-            self.get_logger().warn("no plan yet: not publishing cmd_vel", throttle_duration_sec=5.0)
-            return
         try:
             ns, x, y, theta, _, _ = cdr.odometry_state(data)
         except ValueError as err:
-            self.get_logger().error(f"skipping odometry: {err}", throttle_duration_sec=1.0)
+            self.rejections.reject("odom", str(err))
             return
-        if ns < self.last_ns:
-            self.get_logger().warn(
-                f"skipping stale odometry at {ns / 1e9:.3f} s "
-                f"(already at {self.last_ns / 1e9:.3f} s)",
-                throttle_duration_sec=1.0,
-            )
+        reason = self.gate.check(ns)
+        if reason is not None:
+            self.rejections.reject("odom", reason)
             return
+        if self.plan.reference is None:
+            self.get_logger().warn("no plan yet: not publishing cmd_vel", throttle_duration_sec=5.0)
+            return
+        self.gate.take(ns)
         self.last_ns = ns
         ref = self.plan.at(ns)
         if ref is None:

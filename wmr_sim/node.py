@@ -3,7 +3,9 @@
 Subscribes ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
 state they answer; in lockstep an answer to any other state is ignored), or, in lockstep
 with ``lockstep_input:=plain``, ``wheel_torques`` (std_msgs/Float64MultiArray [left,
-right] N m). Publishes
+right] N m). An answer that does not parse strictly or holds a non-finite value is
+rejected (counted in ``rejected_messages`` by topic, logged throttled) and moves
+nothing: the sim waits for a valid one (``answer_timeout``). Publishes
 ``odom`` (nav_msgs/Odometry of Q_r, odom -> base_link), ``joint_states`` (both wheels:
 position, velocity, and the effort applied over the last step) and ``/clock`` (with the
 first state, then every ``clock_period`` of sim time: the nodes stamp by the messages,
@@ -52,6 +54,7 @@ from wmr_sim.options import SimNodeOptions
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.guard import Rejections
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
 from wmr_tracking.ros.qos import STATE_QOS
@@ -100,6 +103,7 @@ class SimNode(Node):
         else:
             self.create_subscription(Float64MultiArray, "wheel_torques", self._on_torque, STATE_QOS)
         self.ignored_answers = 0
+        self.rejections = Rejections(self.get_logger())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         if self.options.mode == "realtime":
@@ -188,51 +192,46 @@ class SimNode(Node):
             if self.options.mode == "realtime":
                 self.get_logger().info(self.realtime.summary())
 
+    @property
+    def rejected_messages(self) -> dict[str, int]:
+        """How many messages each topic had rejected (malformed or non-finite)."""
+        return self.rejections.counts
+
     def _on_torque(self, msg: Float64MultiArray) -> None:
+        # unstamped: any well-formed finite pair is the answer to the current state
         try:
             tau = msgs.torque_values(msg)
         except ValueError as err:
-            self.get_logger().error(f"ignoring wheel_torques: {err}; applying zero torque")
-            tau = (0.0, 0.0)
+            self.rejections.reject("wheel_torques", str(err))
+            return
         self._answered_once = True
         if self.finished:
             self._held = tau
         self._step(tau)
 
     def _on_torque_stamped(self, data: bytes) -> None:
+        names = (self.options.left_joint, self.options.right_joint)
         try:
-            ns = cdr.stamp_ns(data)
+            ns, tau1, tau2 = cdr.stamped_torque_values(data, names)
         except ValueError as err:
-            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}")
-            self.ignored_answers += 1
+            self.rejections.reject("wheel_torques_stamped", str(err))
             return
         if self.options.mode == "realtime":
-            self._hold_answer(ns, data)
+            self._hold_answer(ns, (tau1, tau2))
             return
-        if ns != self.t_ns:
+        if ns != self.t_ns:  # lockstep answers only the current state
             self.ignored_answers += 1
             self.get_logger().debug(
                 f"ignoring an answer to {ns} ns, the state is at {self.t_ns} ns"
             )
             return
-        tau = self._answer_torque(data)
         self._answered_once = True
         if self.finished:
-            self._held = tau
+            self._held = (tau1, tau2)
             return
-        self._step(tau)
+        self._step((tau1, tau2))
 
-    def _answer_torque(self, data: bytes) -> tuple[float, float]:
-        """(τ1, τ2) [N m] of a wheel_torques_stamped answer; zero, with an error log, if bad."""
-        names = (self.options.left_joint, self.options.right_joint)
-        try:
-            _, tau1, tau2 = cdr.stamped_torque_values(data, names)
-        except ValueError as err:
-            self.get_logger().error(f"ignoring wheel_torques_stamped: {err}; applying zero torque")
-            return (0.0, 0.0)
-        return (tau1, tau2)
-
-    def _hold_answer(self, ns: int, data: bytes) -> None:
+    def _hold_answer(self, ns: int, tau: tuple[float, float]) -> None:
         """Realtime: hold this answer if it is newer than the held one, else ignore it.
 
         Ignored: an answer to an earlier state (late or repeated), off the grid, or ahead.
@@ -241,7 +240,7 @@ class SimNode(Node):
         if self.finished or off_grid or k > self.k or k <= self._answer_k:
             self.ignored_answers += 1
             return
-        self._answer_k, self._answer_tau = k, self._answer_torque(data)
+        self._answer_k, self._answer_tau = k, tau
         self._answer_wall = time.monotonic()
         self._answered_once = True
 

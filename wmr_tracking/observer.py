@@ -4,7 +4,12 @@ It subscribes ``odom``, ``joint_states``, ``cmd_vel``, ``plan`` and the FCMAC's
 ``fcmac/fhat`` and ``fcmac/E_hat``, keyed by the messages' stamps (sim time). The
 torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1}.
 The per-step topics are taken raw and decoded at the end (``RunTables.add``, as the bag
-reader decodes them), so that observing costs the loop as little as possible.
+reader decodes them), so that observing costs the loop as little as possible; only the
+odometry, which says how far the run is, is parsed on arrival. An odometry message that
+does not parse strictly or holds a non-finite value, or whose stamp is off the control
+grid (with ``period_ns``) or not within ``STAMP_WINDOW_S`` ahead of the newest state,
+moves nothing (the rule of ``wmr_tracking.ros.guard``); the bytes the decoding refuses
+are left out. Both are counted in ``rejected_messages`` by topic.
 
 Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
 so an observer that falls behind (the launcher's Python executor, on a busy machine)
@@ -15,7 +20,6 @@ messages are kept until the end anyway, so a deep queue costs no more memory.
 
 from __future__ import annotations
 
-import contextlib
 import time
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
@@ -27,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr
+from wmr_tracking.ros.guard import Rejections, StampGate
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
 from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.series import RunTables, TrackingSeries
@@ -51,6 +56,7 @@ class Observer(Node):
         context: Context | None = None,
         name: str = "wmr_observer",
         depth: int = OBSERVER_DEPTH,
+        period_ns: int | None = None,
     ) -> None:
         super().__init__(name, context=context)
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
@@ -60,6 +66,12 @@ class Observer(Node):
             name: [] for name in ("odom", "joints", "cmd", "fhat", "E")
         }
         self.tables = RunTables()
+        self.rejections = Rejections(self.get_logger())
+        # the first state taken anchors it (an observer that lost the oldest states of a
+        # burst starts later), and so does one after STAMP_RESYNC_S without a state
+        self.gate = StampGate(period_ns)
+        self._topics = {"odom": "odom", "joints": "joint_states", "cmd": "cmd_vel",
+                        "fhat": "fcmac/fhat", "E": "fcmac/E_hat"}  # fmt: skip
         self.last_ns = -1
         # wall time of the last receipt of the first state (the sim re-publishes it until
         # answered, so this is where the stepping starts), and of the newest state
@@ -79,15 +91,29 @@ class Observer(Node):
             Vector3Stamped, "fcmac/E_hat", self._raw["E"].append, qos, raw=True
         )
 
+    @property
+    def rejected_messages(self) -> dict[str, int]:
+        """How many messages each topic had rejected (malformed, non-finite, bad stamp)."""
+        return self.rejections.counts
+
     def _on_odom_raw(self, data: bytes) -> None:
+        try:
+            ns = cdr.odometry_state(data)[0]
+        except ValueError as err:
+            self.rejections.reject("odom", str(err))
+            return
+        reason = self.gate.check(ns)
+        if reason is not None:
+            self.rejections.reject("odom", reason)
+            return
         self._raw["odom"].append(data)
-        ns = cdr.stamp_ns(data)
         now = time.monotonic()
         if self.last_ns < 0:
             self.first_ns = ns
         if ns == self.first_ns:
             self.start_wall = now
         if ns > self.last_ns:
+            self.gate.take(ns)
             self.last_ns = ns
             self.last_step_wall = now
 
@@ -95,8 +121,10 @@ class Observer(Node):
         """Parse the raw messages taken so far into the stamp-keyed tables."""
         for table, raw in self._raw.items():
             for data in raw:
-                with contextlib.suppress(ValueError):  # a garbled message: left out
+                try:
                     self.tables.add(table, data)
+                except ValueError as err:  # a garbled message: left out
+                    self.rejections.reject(self._topics[table], str(err))
             raw.clear()
 
     def missing_steps(self, period_ns: int, end_ns: int) -> int:

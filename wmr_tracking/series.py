@@ -97,9 +97,10 @@ class RunTables:
         """Add a serialized message to ``table`` ("odom", "joints", "cmd", "fhat" or "E").
 
         Its row is keyed by its header stamp (a later message of the same stamp replaces
-        it). False, adding nothing, for a message the series cannot use (a non-finite
-        pose or command, fewer than one joint or two efforts); ``ValueError`` for bytes
-        that are no such message. The observer and the bag reader both decode this way.
+        it). False, adding nothing (and replacing no row), for a message the series
+        cannot use (a non-finite value, fewer than one joint or two efforts);
+        ``ValueError`` for bytes that are no such message, read strictly to their last
+        byte (``cdr``). The observer and the bag reader both decode this way.
         """
         row = _ROWS[table](data)
         if row is None:
@@ -179,7 +180,10 @@ def _odom_row(data: bytes) -> tuple[int, Quad] | None:
 
 
 def _joints_row(data: bytes) -> tuple[int, Quad] | None:
-    ns, _, position, velocity, effort = cdr.joint_state_fields(data)
+    try:
+        ns, _, position, velocity, effort = cdr.joint_state_fields(data)
+    except cdr.NonFiniteError:
+        return None
     if len(position) < 1 or len(velocity) < 1 or len(effort) < 2:
         return None
     return ns, (position[0], velocity[0], effort[0], effort[1])
@@ -193,8 +197,11 @@ def _cmd_row(data: bytes) -> tuple[int, Pair] | None:
     return ns, (v, w)
 
 
-def _vector_row(data: bytes) -> tuple[int, Pair]:
-    ns, x, y, _ = cdr.vector3_stamped_values(data)
+def _vector_row(data: bytes) -> tuple[int, Pair] | None:
+    try:
+        ns, x, y, _ = cdr.vector3_stamped_values(data)
+    except cdr.NonFiniteError:
+        return None
     return ns, (x, y)
 
 
