@@ -380,14 +380,12 @@ class GraphRun:
         from std_msgs.msg import String
 
         from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
-        from wmr_tracking.observer import Observer, run_depth
+        from wmr_tracking.observer import Observer
         from wmr_tracking.ros.qos import PLAN_QOS
 
         _check(self.children, self.stop)
         scenario, executor = self.scenario, self.executor
-        observer = self.observer = Observer(
-            self.context, depth=run_depth(self.end_ns // self.period_ns)
-        )
+        observer = self.observer = Observer(self.context, period_ns=self.period_ns)
         self.run_info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
         self.run_info.publish(
             String(

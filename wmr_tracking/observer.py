@@ -4,7 +4,12 @@ It subscribes ``odom``, ``joint_states``, ``cmd_vel``, ``plan`` and the FCMAC's
 ``fcmac/fhat`` and ``fcmac/E_hat``, keyed by the messages' stamps (sim time). The
 torque applied over [t_k, t_{k+1}) is the effort of the joint state at t_{k+1}.
 The per-step topics are taken raw and decoded at the end (``RunTables.add``, as the bag
-reader decodes them), so that observing costs the loop as little as possible.
+reader decodes them), so that observing costs the loop as little as possible; only the
+odometry, which says how far the run is, is parsed on arrival. An odometry message that
+does not parse strictly or holds a non-finite value, or whose stamp is off the control
+grid (with ``period_ns``) or not within ``STAMP_WINDOW_S`` ahead of the newest state,
+moves nothing (the rule of ``wmr_tracking.ros.guard``); the bytes the decoding refuses
+are left out. Both are counted in ``rejected_messages`` by topic.
 
 Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
 so an observer that falls behind (the launcher's Python executor, on a busy machine)
@@ -16,7 +21,6 @@ waits after the sim's end until every step is in (``missing_steps``).
 
 from __future__ import annotations
 
-import contextlib
 import time
 from functools import partial
 
@@ -33,6 +37,7 @@ from std_msgs.msg import String
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr
+from wmr_tracking.ros.guard import Rejections, StampGate
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
 from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.ros.take import take_queued
@@ -51,14 +56,6 @@ OBSERVER_DEPTH = STATE_DEPTH
 """Default history depth of the per-step subscriptions [messages] (the publishers')."""
 
 
-def run_depth(steps: int) -> int:
-    """A history depth that holds every state of a run of ``steps`` steps, and then some.
-
-    The margin covers the first state, which the sim re-publishes until it is answered.
-    """
-    return max(OBSERVER_DEPTH, steps + 1000)
-
-
 class Observer(Node):
     """Collects one run's messages; ``series()`` assembles them on the odometry stamps."""
 
@@ -67,6 +64,7 @@ class Observer(Node):
         context: Context | None = None,
         name: str = "wmr_observer",
         depth: int = OBSERVER_DEPTH,
+        period_ns: int | None = None,
     ) -> None:
         super().__init__(name, context=context)
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
@@ -76,6 +74,12 @@ class Observer(Node):
             name: [] for name in ("odom", "joints", "cmd", "fhat", "E")
         }
         self.tables = RunTables()
+        self.rejections = Rejections(self.get_logger())
+        # the first state taken anchors it (an observer that lost the oldest states of a
+        # burst starts later), and so does one after STAMP_RESYNC_S without a state
+        self.gate = StampGate(period_ns)
+        self._topics = {"odom": "odom", "joints": "joint_states", "cmd": "cmd_vel",
+                        "fhat": "fcmac/fhat", "E": "fcmac/E_hat"}  # fmt: skip
         self.last_ns = -1
         # wall time of the last receipt of the first state (the sim re-publishes it until
         # answered, so this is where the stepping starts), and of the newest state
@@ -116,15 +120,29 @@ class Observer(Node):
         status = self.sim_status
         return status is not None and status.finished and status.t_ns >= end_ns
 
+    @property
+    def rejected_messages(self) -> dict[str, int]:
+        """How many messages each topic had rejected (malformed, non-finite, bad stamp)."""
+        return self.rejections.counts
+
     def _on_odom_raw(self, data: bytes) -> None:
+        try:
+            ns = cdr.odometry_state(data)[0]
+        except ValueError as err:
+            self.rejections.reject("odom", str(err))
+            return
+        reason = self.gate.check(ns)
+        if reason is not None:
+            self.rejections.reject("odom", reason)
+            return
         self._raw["odom"].append(data)
-        ns = cdr.stamp_ns(data)
         now = time.monotonic()
         if self.last_ns < 0:
             self.first_ns = ns
         if ns == self.first_ns:
             self.start_wall = now
         if ns > self.last_ns:
+            self.gate.take(ns)
             self.last_ns = ns
             self.last_step_wall = now
 
@@ -132,8 +150,10 @@ class Observer(Node):
         """Parse the raw messages taken so far into the stamp-keyed tables."""
         for table, raw in self._raw.items():
             for data in raw:
-                with contextlib.suppress(ValueError):  # a garbled message: left out
+                try:
                     self.tables.add(table, data)
+                except ValueError as err:  # a garbled message: left out
+                    self.rejections.reject(self._topics[table], str(err))
             raw.clear()
 
     def missing_steps(self, period_ns: int, end_ns: int) -> int:
