@@ -32,6 +32,7 @@ import pytest
 from test import recorded as rec
 from test.rosgraph import fresh_domain, ros_env
 from test.test_plots import assert_png
+from wmr_sim.status import SIM_STATUS_TOPIC
 from wmr_tracking import plots
 from wmr_tracking.bag.plot_cli import main as plot_main
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, read_run
@@ -40,6 +41,7 @@ from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.launcher import run_graph
 from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.ros import cdr
 from wmr_tracking.series import TrackingSeries
 
 pytestmark = pytest.mark.graph
@@ -227,6 +229,69 @@ def test_plot_takes_the_scenario_when_the_bag_has_no_run_info(
     for key in ("position_error_final_m", "torque_peak_Nm", "velocity_error_rms", "steps_missing"):
         assert results[key] == recorded.results[key], key
     assert len(list((tmp_path / "b").iterdir())) == len(plots.FILES)
+
+
+def copy_keeping(source: Path, target: Path, keep: Any) -> Path:
+    """A copy of bag ``source`` with only the messages ``keep(topic, data)`` accepts."""
+    with BagReader(source) as reader, BagWriter(target) as writer:
+        for name, topic in reader.topics.items():
+            writer.add_topic(
+                name, topic.type, offered_qos=topic.offered_qos, type_hash=topic.type_hash
+            )
+        for message in reader.messages():
+            if keep(message.topic, message.data):
+                writer.write(message.topic, message.data, message.timestamp_ns)
+    return target
+
+
+def test_plot_refuses_a_bag_that_ends_before_the_run(
+    recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The odometry stops at 1 s of the run's 2 s: no metrics, the count, exit 1."""
+    half = STEPS // 2 * 5_000_000  # 200 Hz
+
+    def keep(topic: str, data: bytes) -> bool:
+        return topic != "/odom" or cdr.stamp_ns(data) <= half
+
+    cut = copy_keeping(recorded.bag, tmp_path / "cut", keep)
+    out = tmp_path / "out"
+    assert plot_main([str(cut), "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "position_error" not in captured.out, captured.out
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1, err
+    expected = f"bag incomplete: /odom {STEPS // 2 + 1} of {STEPS + 1} stamps"
+    assert expected in err and "/wmr/sim_status" in err, err
+    assert not out.exists() or not any(out.iterdir())
+    assert plot_main([str(cut), "--out", str(out), "--allow-incomplete"]) == 0
+    rows = table_rows(capsys.readouterr().out)
+    assert rows["bag_complete"] == f"no ({expected})", rows
+
+
+def test_plot_finds_a_gap_in_a_bag_without_the_runs_end(
+    recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Without /wmr/sim_status and /wmr/run_info a gap is still found (every 7th command)."""
+
+    def keep(topic: str, data: bytes) -> bool:
+        if topic in (RUN_INFO_TOPIC, SIM_STATUS_TOPIC):
+            return False
+        return topic != "/cmd_vel" or cdr.stamp_ns(data) // 5_000_000 % 7 != 3
+
+    holed = copy_keeping(recorded.bag, tmp_path / "holed", keep)
+    args = [str(holed), "--out", str(tmp_path / "o"), "--scenario", rec.SCENARIO]
+    assert plot_main(args) == 1
+    err = capsys.readouterr().err
+    lost = len([k for k in range(STEPS + 1) if k % 7 == 3])
+    assert f"/cmd_vel {STEPS + 1 - lost} of {STEPS + 1} stamps" in err, err
+    assert "the newest /odom" in err, err
+
+
+def test_plot_says_a_complete_bag_is_complete(
+    recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert plot_main([str(recorded.bag), "--out", str(tmp_path / "o")]) == 0
+    assert table_rows(capsys.readouterr().out)["bag_complete"] == "yes"
 
 
 def _truncated(recorded: rec.Recorded, tmp_path: Path) -> Path:

@@ -20,8 +20,14 @@ it); ``--scenario`` overrides it, and is needed for bags recorded without it. Th
 figure is re-planned from that scenario's planner config; the trajectories figure draws
 the plan the bag holds.
 
-Exit codes: 0 on success; 1 when an input cannot be read or drawn (the reason on one
-line of stderr); 2 for bad usage. No ROS here: bags are read with rosbags.
+A bag must hold every step of its run: odometry, joint state and command of each state
+t_0 … t_end, where t_end is the sim's reported end (``/wmr/sim_status``), else the
+launcher's (``/wmr/run_info``), else the newest odometry. A bag that lacks one is
+refused, with the count per topic (``bag incomplete: /odom 6,363 of 11,490 stamps``),
+unless ``--allow-incomplete``; the table then says ``bag_complete no (...)``.
+
+Exit codes: 0 on success; 1 when an input cannot be read or drawn, or is incomplete
+(the reason on one line of stderr); 2 for bad usage. No ROS here: bags are read with rosbags.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wmr_tracking.bag import completeness
+from wmr_tracking.bag.completeness import TopicCount
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_run
 from wmr_tracking.bag.storage import BagError
 from wmr_tracking.composition import Scenario, load_scenario
@@ -46,6 +54,10 @@ PROG = "plot"
 
 class PlotError(Exception):
     """An input cannot be read or drawn; the text says why, in one line."""
+
+
+class IncompleteBagError(PlotError):
+    """A bag lacks steps of the run it recorded."""
 
 
 @dataclass(frozen=True)
@@ -75,26 +87,42 @@ def scenario_of(info: RunInfo | None, scenario_arg: str | None, bag: Path) -> Sc
         raise PlotError(f"scenario of bag {bag}: {exc}") from None
 
 
+def bag_completeness(run: RecordedRun, period_ns: int) -> tuple[int, list[TopicCount], str]:
+    """(the run's end [ns], the per-step topics' counts to it, where the end comes from).
+
+    The end is the sim's report (``/wmr/sim_status``), else the launcher's run info;
+    without either, the newest odometry, so that only gaps are found, not a cut end.
+    """
+    end_ns, source = run.end(period_ns)
+    if end_ns is None:
+        end_ns = max(run.odom) // period_ns * period_ns
+        source = "the newest /odom (the bag has no /wmr/sim_status nor /wmr/run_info)"
+    return end_ns, run.step_counts(period_ns, end_ns), source
+
+
 def bag_results(run: RecordedRun, scenario: Scenario, series: TrackingSeries) -> dict[str, Any]:
     """The run's identity, then ``tracking_metrics``: the launcher's table, from a bag."""
     info = run.info
     period_ns = scenario.sim.period_ns
-    if info is not None:  # the steps the run was asked for, as the launcher counts them
-        steps = scenario.steps(info.t_end_s)
-        end_ns = steps * period_ns
-    else:  # the steps the bag holds
-        end_ns = max(run.odom)
-        steps = int(series.t.size)
+    end_ns, found, _ = bag_completeness(run, period_ns)
+    steps = end_ns // period_ns
     graph = info.graph if info is not None else None
-    return run_results(
+    results = run_results(
         scenario, series, steps=steps, end_ns=end_ns,
         source={"bag": str(run.path), "graph": graph},
-        steps_missing=run.missing_steps(period_ns, end_ns),
+        steps_missing=run.missing_steps(period_ns, end_ns + period_ns),
     )  # fmt: skip
+    bad = completeness.incomplete(found)
+    results["bag_complete"] = "yes" if not bad else f"no ({completeness.describe(found)})"
+    return results
 
 
-def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
-    """Read one bag into its series and results; :class:`PlotError` if it cannot be."""
+def load_bag(path: Path, scenario_arg: str | None, allow_incomplete: bool = False) -> BagRun:
+    """Read one bag into its series and results; :class:`PlotError` if it cannot be.
+
+    A bag that lacks a step of its run is refused (``IncompleteBagError``, saying how many
+    on which topic) unless ``allow_incomplete``; its results then say so (``bag_complete``).
+    """
     try:
         run = read_run(path)
     except BagError as exc:
@@ -104,6 +132,12 @@ def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
         a, b = run.info.a, run.info.b
     else:
         a, b = scenario.robot.a, scenario.robot.b
+    _, found, source = bag_completeness(run, scenario.sim.period_ns)
+    if completeness.incomplete(found) and not allow_incomplete:
+        raise IncompleteBagError(
+            f"{path}: {completeness.describe(found)} (the run's end from {source}); its "
+            "metrics would not be the run's: --allow-incomplete draws it anyway, so marked"
+        )
     try:
         series = run.series(scenario.name, a, b)
     except BagError as exc:
@@ -227,6 +261,11 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the metrics here")
     p.add_argument(
+        "--allow-incomplete",
+        action="store_true",
+        help="draw a bag that lacks steps of its run (its table says bag_complete no)",
+    )
+    p.add_argument(
         "--name",
         default="comparison",
         help="file name stem of the comparison figures (default: comparison)",
@@ -242,7 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if len(paths) == 1:
             if ns.bag.suffix == ".json":
                 raise PlotError(f"{ns.bag}: one input must be a bag (a JSON result has no series)")
-            bag = load_bag(ns.bag, ns.scenario)
+            bag = load_bag(ns.bag, ns.scenario, ns.allow_incomplete)
             print(format_table(bag.results), flush=True)
             output: Any = bag.results
             written = plot_one(bag, ns.out)
@@ -253,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if path.suffix == ".json":
                     results = load_json_result(path)
                 else:
-                    bags.append(load_bag(path, ns.scenario))
+                    bags.append(load_bag(path, ns.scenario, ns.allow_incomplete))
                     results = bags[-1].results
                 columns.append((path.name, results))
             print(comparison_table(columns), flush=True)

@@ -34,6 +34,9 @@ from typing import Any
 from rosbags.typesys import Stores, get_typestore
 
 from wmr_planner.reference import PublishedPlan, plan_from_poses
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
+from wmr_tracking.bag import completeness
+from wmr_tracking.bag.completeness import TopicCount
 from wmr_tracking.bag.storage import BagReader, BagReadError
 from wmr_tracking.series import RunTables, TrackingSeries
 
@@ -53,7 +56,7 @@ E_HAT = "/fcmac/E_hat"
 REQUIRED_TOPICS = (ODOM, JOINTS, CMD, PLAN)
 """Topics a bag must hold to give a series."""
 
-SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC)
+SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC, SIM_STATUS_TOPIC)
 """Every topic this module reads."""
 
 _TYPES = {
@@ -64,6 +67,7 @@ _TYPES = {
     FHAT: "geometry_msgs/msg/Vector3Stamped",
     E_HAT: "geometry_msgs/msg/Vector3Stamped",
     RUN_INFO_TOPIC: "std_msgs/msg/String",
+    SIM_STATUS_TOPIC: "std_msgs/msg/String",
 }
 
 _TABLES = {ODOM: "odom", JOINTS: "joints", CMD: "cmd", FHAT: "fhat", E_HAT: "E"}
@@ -180,15 +184,34 @@ class RecordedRun(RunTables):
     """What a bag holds of a run: the run's tables (see ``RunTables``) and about the bag.
 
     ``plan`` is the last valid plan (``reference`` is rebuilt from it); ``info`` the run
-    info (None if the bag has none); ``skipped`` counts the messages left out per topic
+    info (None if the bag has none); ``sim_status`` the sim's last report (None if
+    none); ``skipped`` counts the messages left out per topic
     (non-finite or incomplete); ``counts`` the messages per topic read, from the index.
     """
 
     path: Path = Path()
     plan: PublishedPlan | None = None
     info: RunInfo | None = None
+    sim_status: SimStatus | None = None
     skipped: dict[str, int] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+
+    def end(self, period_ns: int) -> tuple[int | None, str]:
+        """(the sim time [ns] of the run's last state, where that comes from); None: unknown.
+
+        The sim's own report of its end, else the end the launcher asked for (run info).
+        """
+        status = self.sim_status
+        if status is not None and status.finished:
+            return status.t_ns, SIM_STATUS_TOPIC
+        if self.info is not None:
+            return round(self.info.t_end_s * 1e9) // period_ns * period_ns, RUN_INFO_TOPIC
+        return None, ""
+
+    def step_counts(self, period_ns: int, end_ns: int) -> list[TopicCount]:
+        """The per-step topics' stamps t_0 … t_end that the bag holds (``completeness``)."""
+        stamps = {ODOM: self.odom.keys(), JOINTS: self.joints.keys(), CMD: self.cmd.keys()}
+        return completeness.counts(stamps, period_ns, end_ns, (ODOM, JOINTS, CMD))
 
     def series(self, name: str, a: float, b: float) -> TrackingSeries:
         """The run as a TrackingSeries, as the launcher's observer builds it."""
@@ -223,6 +246,11 @@ class _Decoder:
                 run.plan = plan
             except ValueError:
                 self.skip(topic)  # the nodes keep the previous plan too
+        elif topic == SIM_STATUS_TOPIC:
+            try:
+                run.sim_status = SimStatus.from_json(msg.data)
+            except ValueError:
+                self.skip(topic)
         elif topic == RUN_INFO_TOPIC:
             try:
                 run.info = RunInfo.from_json(msg.data)
