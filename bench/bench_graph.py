@@ -5,7 +5,9 @@
 Runs the scenario on the graph with one process and with four, for each rclpy
 executor (EventsExecutor and SingleThreadedExecutor), and prints steps/s (measured
 from the first state to the last, so process start-up is excluded) together with the
-largest distance to the headless run's trajectory. Before each, it runs a bare
+largest distance to the headless run's trajectory: a row more than 1e-9 m off, with a
+step missing or a step taken without the controller's answer, makes the script say why
+and exit 1 (lockstep must be lockstep at any load). Before each, it runs a bare
 four-node ring of the same message types and executor, in one process or four
 (``bench/ring.py``), and prints its steps/s and the graph's ratio to it, so that a
 loaded machine can be read off; the load average is printed per row.
@@ -37,6 +39,8 @@ from wmr_tracking.headless import run
 from wmr_tracking.launcher import NODES, run_graph
 
 RING = Path(__file__).resolve().parent / "ring.py"
+MAX_DEVIATION_M = 1e-9
+"""A row whose trajectory is further than this from headless fails the run [m]."""
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
@@ -164,11 +168,14 @@ def main() -> int:
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     scenario = load_scenario(args.scenario)
-    headless = run(scenario, t_end=args.t_end).series()
+    log = run(scenario, t_end=args.t_end)
+    headless = log.series()
     print(
         f"Python {platform.python_version()}, {os.cpu_count()} cores; {args.scenario}, "
-        f"{args.t_end:g} s of sim time at {scenario.sim.control_rate:g} Hz"
+        f"{args.t_end:g} s of sim time at {scenario.sim.control_rate:g} Hz; yardstick: the "
+        f"headless loop {log.steps / log.wall_s:,.0f} steps/s (load {os.getloadavg()[0]:.2f})"
     )
+    failures: list[str] = []
     print(
         f"{'graph':<13}{'executor':<9}{'steps/s':>8}{'ring':>7}{'ratio':>7}"
         f"{'max |Δxy| [m]':>15}{'load':>6}   CPU µs/step per process"
@@ -192,12 +199,24 @@ def main() -> int:
             shown = ", ".join(f"{name} {us:.0f}" for name, us in cpu.items())
             total = f"; total {sum(cpu.values()):.0f}" if len(cpu) > 1 else ""
             graph = "1 process" if single else "4 processes"
+            why = [
+                f"{results['steps_missing']} steps missing" if results["steps_missing"] else "",
+                f"{results.get('unanswered_steps')} steps without an answer"
+                if results.get("unanswered_steps") else "",
+                f"{dev:.2e} m from headless (> {MAX_DEVIATION_M:g})"
+                if not dev <= MAX_DEVIATION_M else "",
+                "" if n == headless.t.size else f"{n} of {headless.t.size} steps",
+            ]  # fmt: skip
+            if any(why):
+                failures.append(f"{graph}, {kind}: " + "; ".join(w for w in why if w))
             print(
                 f"{graph:<13}{kind:<9}{rate:>8.0f}{ring:>7.0f}{rate / ring:>7.2f}{dev:>15.2e}"
                 f"{os.getloadavg()[0]:>6.2f}   {shown}{total}",
                 flush=True,
             )
-    return 0
+    for failure in failures:
+        print(f"bench_graph: not the lockstep trajectory: {failure}", file=sys.stderr)
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

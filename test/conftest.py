@@ -16,7 +16,17 @@ if TYPE_CHECKING:
 # this machine and in a domain no other session on the machine is likely to use.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_PYTHON_CHECK_FIELDS"] = "1"
-os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+# The session's base domain (the caller's ROS_DOMAIN_ID, else one from the PID), kept for
+# test.rosgraph.fresh_domain; with pytest-xdist each worker's own in-process default is
+# at the top of the range, away from the fresh domains the workers interleave from below.
+_base = os.environ.setdefault(
+    "WMR_TEST_DOMAIN_BASE", os.environ.get("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+)
+_worker = os.environ.get("PYTEST_XDIST_WORKER")
+if _worker is not None:
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (int(_base) + 229 - int(_worker[2:] or 0)) % 230)
+else:
+    os.environ.setdefault("ROS_DOMAIN_ID", _base)
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 

@@ -18,12 +18,19 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-_DOMAINS = itertools.count(int(os.environ.get("ROS_DOMAIN_ID", "100")) + 1)
+_DOMAINS = itertools.count(0)
+_BASE = int(os.environ.get("WMR_TEST_DOMAIN_BASE", os.environ.get("ROS_DOMAIN_ID", "100")))
+# pytest-xdist: worker i of n takes the domains base + 1 + i, base + 1 + i + n, ...
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
 
 
 def fresh_domain() -> int:
-    """A ROS_DOMAIN_ID not yet used by this test session (1..200, wrapping)."""
-    return 1 + (next(_DOMAINS) - 1) % 200
+    """A ROS_DOMAIN_ID not yet used by this test session, nor by another xdist worker.
+
+    In 1..230 (Fast DDS's ports allow up to 232), wrapping; the workers interleave.
+    """
+    return 1 + (_BASE + _WORKER + next(_DOMAINS) * _WORKERS) % 230
 
 
 def ros_env(domain: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:

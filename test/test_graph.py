@@ -229,7 +229,12 @@ ZERO_STEPS = 12
 
 
 def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) -> None:
-    """SIGKILL fcmac_node at t ≈ 2 s; the sim steps on with zero torque; a new one takes over."""
+    """SIGKILL fcmac_node at t ≈ 2 s; once DDS reports it gone, the sim steps on with zero
+    torque and says the run is no longer lockstep; a new one takes over.
+
+    A killed participant's endpoints stay on the graph until its lease ends (Fast DDS:
+    20 s); until then the sim waits, as for any live but slow controller.
+    """
     scenario = write_scenario(
         tmp_path,
         "restart_200hz",
@@ -289,7 +294,7 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
         # a dead controller for a known stretch of sim time (lockstep time stands still
         # between the sim's zero-torque steps): ZERO_STEPS steps of 5 ms, whatever the load
         probe.spin_until(
-            lambda: zero_steps_since_kill() >= ZERO_STEPS, 60.0, f"{ZERO_STEPS} zero-torque steps"
+            lambda: zero_steps_since_kill() >= ZERO_STEPS, 120.0, f"{ZERO_STEPS} zero-torque steps"
         )
         restarted = stack.enter_context(ros_process(fcmac_cmd, probe.domain))
         probe.spin_until(
@@ -307,9 +312,12 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
     # (throttled to one line per 2 s; on a busy machine a slow answer before the kill can
     # take that line, so only its presence is asserted)
     logged = re.findall(
-        r"no wheel_torques for [0-9.]+ s at t = [0-9.]+ s: stepping with zero", sim_log
+        r"no wheel_torques_stamped for [0-9.]+ s at t = [0-9.]+ s, and nothing publishes it: "
+        r"stepping with zero torque \(no longer the lockstep trajectory",
+        sim_log,
     )
     assert logged, sim_log
+    assert re.search(r"reached t_end = 20 s after 4000 steps; \d+ steps without an answer", sim_log)
     # the new controller answered: torques again, and the sim reached its end
     assert max(effort) >= t_end * 1e9
     assert any(tau != (0.0, 0.0) for ns, tau in effort.items() if ns > max(zero_steps))

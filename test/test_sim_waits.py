@@ -1,0 +1,95 @@
+"""In lockstep the sim waits for a live controller and for a recorder that is behind.
+
+sim_node in-process (the harness of test_nodes): a slow answer, however late, is the
+answer (the trajectory stays the lockstep one); only with nobody left to answer does
+the sim step with zero torque, and then it counts and reports it (``/wmr/sim_status``).
+With ``recorder_window``, a state is held while the recorder's progress is behind.
+"""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from test.test_nodes import JOINTS, MS, WARN, Harness, params
+from wmr_sim.node import RECORDER_PROGRESS_TOPIC, SimNode
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
+from wmr_tracking.ros import msgs
+from wmr_tracking.ros.qos import PLAN_QOS
+
+
+def efforts(states: list[JointState]) -> dict[int, tuple[float, ...]]:
+    return {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
+
+
+def test_a_slow_live_controller_is_waited_for(harness: Harness) -> None:
+    sim: SimNode = harness.add(
+        SimNode(harness.context, parameter_overrides=params(answer_timeout=0.2))
+    )
+    states = harness.collect(JointState, "joint_states")
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
+    harness.matched(pub)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    pub.publish(msgs.stamped_torques(0, JOINTS, 5.0, -5.0))
+    harness.spin_until(lambda: sim.k == 1, "step 1")
+    # five answer timeouts without an answer, the controller still on the graph
+    harness.spin_for(1.0)
+    assert sim.k == 1 and sim.unanswered_steps == 0
+    harness.wait_log("sim_node", "it has 1 publisher(s): waiting (state re-published)", WARN)
+    assert sum(1 for m in states if msgs.time_to_ns(m.header.stamp) == MS) >= 3  # re-published
+    pub.publish(msgs.stamped_torques(MS, JOINTS, 1.0, 2.0))
+    harness.spin_until(lambda: sim.k == 2, "step 2")
+    harness.spin_until(lambda: 2 * MS in efforts(states), "the state at t_2")
+    assert efforts(states)[2 * MS] == (1.0, 2.0)
+    assert sim.status().lockstep_exact
+
+
+def test_a_gone_controller_is_stepped_past_and_reported(harness: Harness) -> None:
+    sim: SimNode = harness.add(
+        SimNode(harness.context, parameter_overrides=params(answer_timeout=0.1, t_end=0.003))
+    )
+    states = harness.collect(JointState, "joint_states")
+    reports = harness.collect(String, SIM_STATUS_TOPIC, PLAN_QOS)
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
+    harness.matched(pub)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    pub.publish(msgs.stamped_torques(0, JOINTS, 5.0, -5.0))
+    harness.spin_until(lambda: sim.k == 1, "step 1")
+    harness.driver.destroy_publisher(pub)  # the controller is gone
+    harness.spin_until(lambda: sim.finished, "t_end", timeout=10.0)
+    assert sim.unanswered_steps == 2
+    harness.wait_log("sim_node", "nothing publishes it: stepping with zero torque", WARN)
+    harness.wait_log("sim_node", "2 steps without an answer: not the lockstep trajectory")
+    harness.spin_until(
+        lambda: any(SimStatus.from_json(r.data).finished for r in reports), "the final report"
+    )
+    final = SimStatus.from_json(reports[-1].data)
+    assert (final.t_ns, final.steps, final.unanswered_steps) == (3 * MS, 3, 2)
+    assert not final.lockstep_exact
+    assert efforts(states)[3 * MS] == (0.0, 0.0)
+
+
+def test_a_state_is_held_while_the_recorder_is_behind(harness: Harness) -> None:
+    sim: SimNode = harness.add(
+        SimNode(harness.context, parameter_overrides=params(answer_timeout=60.0, recorder_window=2))
+    )
+    states = harness.collect(JointState, "joint_states")
+    pub = harness.publisher(JointState, "wheel_torques_stamped")
+    progress = harness.publisher(Time, RECORDER_PROGRESS_TOPIC, PLAN_QOS)
+    harness.matched(pub, progress)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    for k in range(2):
+        harness.spin_until(lambda k=k: sim.k == k, f"state {k}")  # type: ignore[misc]
+        pub.publish(msgs.stamped_torques(k * MS, JOINTS, 1.0, 1.0))
+    # t_2 is more than 2 steps ahead of a recorder that has nothing: integrated, held
+    harness.spin_until(lambda: sim.holding, "the hold")
+    harness.spin_for(0.3)
+    assert sim.k == 2 and max(efforts(states)) == MS
+    progress.publish(Time(sec=0, nanosec=0))  # the recorder has t_0
+    harness.spin_until(lambda: 2 * MS in efforts(states), "t_2 published")
+    assert not sim.holding and sim.recorder_holds == 1
+    # a progress report ahead of every published state is not the recorder's: ignored
+    progress.publish(Time(sec=99, nanosec=0))
+    harness.spin_for(0.2)
+    assert sim.recorder_ns == 0
