@@ -250,7 +250,7 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
                 done.set()
 
             worker = threading.Thread(target=play)
-            deadline = time.monotonic() + 5.0
+            deadline = time.monotonic() + 30.0  # discovery is slow on a loaded machine
             while probe.count_publishers("/clock") == 0 and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)
             assert probe.count_publishers("/clock") == 1

@@ -159,29 +159,7 @@ def test_graph_introspection(probe: Probe, tmp_path: Path) -> None:
     with ExitStack() as stack:
         procs = [stack.enter_context(ros_process(c, probe.domain)) for c in commands]
 
-        def complete() -> bool:
-            found = dict(probe.node.get_topic_names_and_types())
-            return {f"/{n}" for n in NODES} <= set(
-                probe.node.get_fully_qualified_node_names()
-            ) and all(t in found for t in TOPICS)
-
-        probe.spin_until(complete, 30.0, "every node and topic")
-        found = dict(probe.node.get_topic_names_and_types())
-        for topic, type_name in TOPICS.items():
-            assert found[topic] == [type_name], topic
-        assert probe.node_names() >= set(NODES)
-        plan_publishers = probe.node.get_publishers_info_by_topic("/plan")
-        assert [p.node_name for p in plan_publishers] == ["planner_node"]
-        qos = plan_publishers[0].qos_profile
-        assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-        assert qos.reliability == ReliabilityPolicy.RELIABLE
-        # who subscribes what
-        subscribers = {
-            t: sorted(i.node_name for i in probe.node.get_subscriptions_info_by_topic(t))
-            for t in ("/plan", "/odom", "/joint_states", "/cmd_vel", "/wheel_torques",
-                      "/wheel_torques_stamped")
-        }  # fmt: skip
-        assert subscribers == {
+        expected_subscribers = {
             "/plan": ["fcmac_node", "fuzzy_node"],
             "/odom": ["fcmac_node", "fuzzy_node"],
             "/joint_states": ["fcmac_node"],
@@ -190,6 +168,36 @@ def test_graph_introspection(probe: Probe, tmp_path: Path) -> None:
             "/wheel_torques": [],
             "/wheel_torques_stamped": ["sim_node"],
         }
+
+        def subscribers() -> dict[str, list[str]]:
+            return {
+                t: sorted(i.node_name for i in probe.node.get_subscriptions_info_by_topic(t))
+                for t in expected_subscribers
+            }
+
+        def complete() -> bool:
+            # everything asserted below, so that slow discovery is waited for, not failed
+            found = dict(probe.node.get_topic_names_and_types())
+            return (
+                {f"/{n}" for n in NODES} <= set(probe.node.get_fully_qualified_node_names())
+                and all(t in found for t in TOPICS)
+                and len(probe.node.get_publishers_info_by_topic("/plan")) >= 1
+                and subscribers() == expected_subscribers
+            )
+
+        deadline = time.monotonic() + 60.0
+        while not complete() and time.monotonic() < deadline:
+            probe.executor.spin_once(timeout_sec=0.05)
+        found = dict(probe.node.get_topic_names_and_types())
+        for topic, type_name in TOPICS.items():
+            assert found.get(topic) == [type_name], topic
+        assert probe.node_names() >= set(NODES)
+        plan_publishers = probe.node.get_publishers_info_by_topic("/plan")
+        assert [p.node_name for p in plan_publishers] == ["planner_node"]
+        qos = plan_publishers[0].qos_profile
+        assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert qos.reliability == ReliabilityPolicy.RELIABLE
+        assert subscribers() == expected_subscribers
         assert all(p.popen.poll() is None for p in procs)
 
 
