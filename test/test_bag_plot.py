@@ -154,8 +154,11 @@ def test_plot_draws_every_figure_and_prints_the_launchers_metrics(
     launcher = recorded.results
     # the same run, the same series: every value the launcher reports, but its timing
     assert set(launcher) - set(results) == {"wall_s", "steps_per_s"}
+    assert set(results) - set(launcher) == {"bag_complete"}
+    assert results["bag_complete"] == "yes"
     for key, value in results.items():
-        assert value == launcher[key], key
+        if key != "bag_complete":
+            assert value == launcher[key], key
     # the printed table is the launcher's, row for row
     printed, expected = table_rows(text), table_rows(format_table(launcher))
     for key, value in expected.items():

@@ -112,6 +112,9 @@ def bag_results(run: RecordedRun, scenario: Scenario, series: TrackingSeries) ->
         source={"bag": str(run.path), "graph": graph},
         steps_missing=run.missing_steps(period_ns, end_ns + period_ns),
     )  # fmt: skip
+    status = run.sim_status
+    if status is not None and status.mode == "lockstep":
+        results["unanswered_steps"] = status.unanswered_steps
     bad = completeness.incomplete(found)
     results["bag_complete"] = "yes" if not bad else f"no ({completeness.describe(found)})"
     return results
