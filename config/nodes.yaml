@@ -6,12 +6,16 @@ planner_node:
 fuzzy_node:
   use_stamped: true         # publish geometry_msgs/TwistStamped (false: plain Twist)
   diagnostics_every: 10     # publish the diagnostics every N control steps
+  odom_frame: odom          # the odometry frame: a plan in another frame is refused
+  frame_alias: ""           # a frame that coincides with odom_frame (map, for Nav2), or none
 fcmac_node:
   use_stamped: true         # expect TwistStamped on cmd_vel (false: plain Twist, latest one is used)
   left_joint: left_wheel_joint
   right_joint: right_wheel_joint
   odom_timeout: 0.5         # [s] wall time without odometry after which zero torque is published
   diagnostics_every: 10     # publish the diagnostics every N control steps
+  odom_frame: odom          # the odometry frame: a plan in another frame is refused
+  frame_alias: ""           # a frame that coincides with odom_frame (map, for Nav2), or none
 sim_node:
   mode: lockstep            # lockstep: step when the torque answering the last state arrives;
                             # realtime: step on a wall-clock timer, holding the newest answer

@@ -229,6 +229,51 @@ def test_plot_takes_the_scenario_when_the_bag_has_no_run_info(
     assert len(list((tmp_path / "b").iterdir())) == len(plots.FILES)
 
 
+def untimed_copy(source: Path, target: Path, timed_topic: str | None) -> Path:
+    """``source`` as a run on an untimed plan: /plan's stamps all 0, and the plan as the
+    node timed it (the recorded one) on ``timed_topic`` (none: left out)."""
+    with BagReader(source) as reader, BagWriter(target) as writer:
+        for name, topic in reader.topics.items():
+            writer.add_topic(
+                name, topic.type, offered_qos=topic.offered_qos, type_hash=topic.type_hash
+            )
+        if timed_topic is not None and timed_topic not in reader.topics:
+            writer.add_topic(timed_topic, "nav_msgs/msg/Path")
+        for message in reader.messages():
+            data = message.data
+            if message.topic == "/plan":
+                path: Any = rec.TS.deserialize_cdr(data, "nav_msgs/msg/Path")
+                for pose in path.poses:
+                    pose.header.stamp = rec.header(0).stamp
+                writer.write("/plan", bytes(rec.TS.serialize_cdr(path, "nav_msgs/msg/Path")),
+                             message.timestamp_ns)  # fmt: skip
+                if timed_topic is not None:
+                    writer.write(timed_topic, data, message.timestamp_ns + 1)
+                continue
+            writer.write(message.topic, data, message.timestamp_ns)
+    return target
+
+
+def test_plot_draws_a_run_on_an_untimed_plan(
+    recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Nav2's plan is untimed: the bag's reference is the one fuzzy_node timed from it."""
+    bag = untimed_copy(recorded.bag, tmp_path / "nav2", "/fuzzy_node/timed_plan")
+    run_ = read_run(bag)
+    assert run_.untimed_plans == 1 and run_.reference is not None
+    metrics = tmp_path / "m.json"
+    assert plot_main([str(bag), "--out", str(tmp_path / "f"), "--json", str(metrics)]) == 0
+    results = json.loads(metrics.read_text(encoding="utf-8"))
+    for key in ("position_error_final_m", "velocity_error_rms", "steps_missing"):
+        assert results[key] == recorded.results[key], key
+    capsys.readouterr()
+    bare = untimed_copy(recorded.bag, tmp_path / "bare", None)
+    assert plot_main([str(bare), "--out", str(tmp_path / "g")]) == 1
+    err = capsys.readouterr().err
+    assert "no valid plan was received" in err and "untimed" in err, err
+    assert "/fuzzy_node/timed_plan" in err, err
+
+
 def _truncated(recorded: rec.Recorded, tmp_path: Path) -> Path:
     bag = tmp_path / "cut"
     shutil.copytree(recorded.bag, bag)

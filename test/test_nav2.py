@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
 
-from test.test_nodes import Harness, params
+from test.test_nodes import ERROR, WARN, Harness, line_plan, params
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.reference import PublishedPlan, plan_from_poses
@@ -25,7 +26,12 @@ from wmr_planner.untimed import fit_path, is_untimed, polyline_distance, time_un
 from wmr_sim.node import SimNode
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS
+from wmr_tracking.ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS
+
+# planner_server's create_publisher<Path>("plan", 1): reliable, volatile, depth 1 (as
+# `ros2 topic pub`); planner_node's: reliable, transient_local, depth 1
+NAV2_QOS = PLAN_VOLATILE_QOS
+QOS = {"volatile": NAV2_QOS, "transient_local": PLAN_QOS}
 
 PLANNER = load_scenario(None).planner
 SPACING = 0.05  # Nav2's costmap resolution [m]
@@ -151,6 +157,102 @@ def test_jagged_grid_path_is_smoothed() -> None:
     assert path.max_curvature < 1.0
 
 
+# ---- QoS and frames (in-process nodes) -----------------------------------------------------
+
+
+def plan_nodes(harness: Harness, **overrides: object) -> tuple[FuzzyNode, FcmacNode]:
+    fuzzy = harness.add(FuzzyNode(harness.context, parameter_overrides=params(**overrides)))
+    fcmac = harness.add(FcmacNode(harness.context, parameter_overrides=params(**overrides)))
+    return fuzzy, fcmac
+
+
+def taken(*nodes: FuzzyNode | FcmacNode) -> list[int]:
+    return [n.plan.plans_received for n in nodes]
+
+
+@pytest.mark.parametrize("qos", sorted(QOS))
+def test_plan_taken_once_from_either_publisher(harness: Harness, qos: str) -> None:
+    """A volatile publisher (Nav2's) reaches the nodes; a latched sample is not taken twice."""
+    nodes = plan_nodes(harness, frame_alias="map")
+    pub = harness.publisher(PathMsg, "plan", QOS[qos])
+    # both subscriptions of both nodes (a volatile publisher matches the volatile ones)
+    harness.spin_until(
+        lambda: pub.get_subscription_count() >= (4 if qos != "volatile" else 2), "matching"
+    )
+    pub.publish(nav2_path())
+    harness.spin_until(lambda: taken(*nodes) == [1, 1], "both nodes to take the plan")
+    pub.publish(nav2_path())  # the same path again is a new plan, taken again
+    harness.spin_until(lambda: taken(*nodes) == [2, 2], "both nodes to take it again")
+    harness.spin_for(0.3)  # a twin, if any, would have come by now
+    assert taken(*nodes) == [2, 2]
+    assert [n.plan.untimed_received for n in nodes] == [2, 2]
+    for n in nodes:
+        assert n.plan.reference is not None
+    # a latched publisher's samples reach both subscriptions once matched (the first
+    # may reach one only, if it came before the second matched): taken once all the same
+    twins = [n.plan_subscriptions.twins for n in nodes]
+    if qos == "volatile":
+        assert twins == [0, 0]
+    for name in ("fuzzy_node", "fcmac_node"):
+        assert not [m for m in harness.log_lines(name, WARN) if "incompatible" in m.lower()]
+
+
+def test_latched_plan_published_before_the_nodes_start(harness: Harness) -> None:
+    pub = harness.publisher(PathMsg, "plan", PLAN_QOS)
+    pub.publish(msgs.plan_to_path(line_plan(), "odom"))
+    harness.spin_for(0.1)
+    nodes = plan_nodes(harness)
+    harness.spin_until(lambda: taken(*nodes) == [1, 1], "both nodes to get the latched plan")
+    harness.spin_for(0.3)
+    assert taken(*nodes) == [1, 1]
+
+
+def test_volatile_plan_in_odom_is_followed_by_fuzzy(harness: Harness) -> None:
+    """A timed plan from a volatile publisher gives cmd_vel as a latched one does."""
+    fuzzy, _ = plan_nodes(harness)
+    cmd = harness.collect(TwistStamped, "cmd_vel")
+    pub = harness.publisher(PathMsg, "plan", NAV2_QOS)
+    odom_pub = harness.publisher(Odometry, "odom")
+    harness.matched(pub, odom_pub)
+    pub.publish(msgs.plan_to_path(line_plan(), "odom"))
+    harness.spin_until(lambda: fuzzy.plan.plans_received == 1, "the plan")
+    odom_pub.publish(msgs.odometry(0, "odom", "base_link", (0.0, 0.01, 0.0), (0.0, 0.0)))
+    harness.spin_until(lambda: len(cmd) == 1, "cmd_vel")
+
+
+def test_plan_in_another_frame_is_refused_unless_aliased(harness: Harness) -> None:
+    nodes = plan_nodes(harness)
+    pub = harness.publisher(PathMsg, "plan", NAV2_QOS)
+    harness.spin_until(lambda: pub.get_subscription_count() >= 2, "matching")
+    pub.publish(nav2_path())  # frame "map"
+    for name in ("fuzzy_node", "fcmac_node"):
+        line = harness.wait_log(name, "rejected plan", ERROR)
+        assert "frame_id 'map' is not the odometry frame 'odom'" in line, line
+        assert "frame_alias:=map" in line and "no plan yet" in line, line
+    assert taken(*nodes) == [0, 0]
+    # the parameter that says map and odom coincide, at run time
+    for n in nodes:
+        assert n.set_parameters([Parameter("frame_alias", value="map")])[0].successful
+    pub.publish(nav2_path())
+    harness.spin_until(lambda: taken(*nodes) == [1, 1], "both nodes to take the map plan")
+
+
+def test_untimed_plan_is_published_as_timed(harness: Harness) -> None:
+    """What a bag needs to show the reference that ran: the node's timed plan, latched."""
+    fuzzy, fcmac = plan_nodes(harness, frame_alias="map")
+    pub = harness.publisher(PathMsg, "plan", NAV2_QOS)
+    harness.spin_until(lambda: pub.get_subscription_count() >= 2, "matching")
+    pub.publish(nav2_path())
+    harness.spin_until(lambda: taken(fuzzy, fcmac) == [1, 1], "the plan")
+    for name, node in (("fuzzy_node", fuzzy), ("fcmac_node", fcmac)):
+        got = harness.collect(PathMsg, f"/{name}/timed_plan", PLAN_QOS)  # a late reader
+        harness.spin_until(lambda: len(got) == 1, f"{name}'s timed plan")  # noqa: B023
+        plan = plan_from_poses(got[0].poses)
+        assert got[0].header.frame_id == "map"
+        assert node.plan.reference is not None
+        assert plan.reference().t1 == node.plan.reference.t1
+
+
 # ---- graph --------------------------------------------------------------------------------
 
 
@@ -172,15 +274,16 @@ def test_nav2_path_is_followed_in_lockstep(harness: Harness, tmp_path: Path) -> 
             ),
         )
     )
+    alias = params(frame_alias="map")  # Nav2's frame, here the odometry frame
     fuzzy: FuzzyNode = harness.add(
-        FuzzyNode(harness.context, parameter_overrides=[*common, *clocked])
+        FuzzyNode(harness.context, parameter_overrides=[*common, *clocked, *alias])
     )
     fcmac: FcmacNode = harness.add(
-        FcmacNode(harness.context, parameter_overrides=[*common, *clocked])
+        FcmacNode(harness.context, parameter_overrides=[*common, *clocked, *alias])
     )
     odom = harness.collect(Odometry, "odom")
-    pub = harness.publisher(PathMsg, "plan", PLAN_QOS)
-    harness.matched(pub)
+    pub = harness.publisher(PathMsg, "plan", NAV2_QOS)  # planner_server's QoS
+    harness.spin_until(lambda: pub.get_subscription_count() >= 2, "both nodes to match")
     pub.publish(nav2_path())
     harness.spin_until(
         lambda: fuzzy.plan.untimed_received == 1 and fcmac.plan.untimed_received == 1,

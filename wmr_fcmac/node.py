@@ -32,7 +32,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.context import Context
@@ -50,8 +50,8 @@ from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
-from wmr_tracking.ros.reference import PlanHolder
+from wmr_tracking.ros.qos import STATE_QOS
+from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
 
 # The inputs keep only the newest message: in lockstep one state is in flight, so a queue
 # of more means the sim stepped on without this node (e.g. while it was starting), and
@@ -74,7 +74,9 @@ class FcmacNode(Node):
         self.model = RobotModel.from_config(scenario.robot)
         self.period_ns = scenario.sim.period_ns
         self._fcmac = ConfigParameters(self, scenario.fcmac, self._on_fcmac_change)
-        self._options = ConfigParameters(self, node_options(FcmacNodeOptions, "fcmac_node"))
+        self._options = ConfigParameters(
+            self, node_options(FcmacNodeOptions, "fcmac_node"), self._on_options_change
+        )
         self.controller = dynamic_controller(self._fcmac.config, self.model)
         self.state: Any = self.controller.initial_state()
         self.plan = PlanHolder(
@@ -82,6 +84,8 @@ class FcmacNode(Node):
             self.period_ns,
             scenario.planner,
             lambda: self.get_clock().now().nanoseconds,
+            frames=self._options.config.plan_frames,
+            on_timed=timed_plan_publisher(self),
         )
         self._odom: dict[int, tuple[float, float]] = {}
         self._joints: dict[int, tuple[float, float]] = {}
@@ -103,7 +107,7 @@ class FcmacNode(Node):
         self.pub_wnorm = self.create_publisher(Vector3Stamped, "fcmac/weights_norm", 10)
         self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", 10)
         self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", 10)
-        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS, raw=True)
         self.create_subscription(JointState, "joint_states", self._on_joints, INPUT_QOS, raw=True)
@@ -114,6 +118,9 @@ class FcmacNode(Node):
         else:
             self.create_subscription(Twist, "cmd_vel", self._on_cmd, INPUT_QOS)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_options_change(self, opts: FcmacNodeOptions) -> None:
+        self.plan.frames = opts.plan_frames
 
     def _on_fcmac_change(self, cfg: FcmacConfig) -> None:
         # controller is read-only, so the state kept is of the new controller's kind

@@ -21,7 +21,7 @@ import sys
 from collections.abc import Sequence
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.node import Node
 
@@ -32,8 +32,8 @@ from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
-from wmr_tracking.ros.reference import PlanHolder
+from wmr_tracking.ros.qos import STATE_QOS
+from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
 
 
 class FuzzyNode(Node):
@@ -45,13 +45,17 @@ class FuzzyNode(Node):
         self._fuzzy = ConfigParameters(
             self, scenario.fuzzy, self._on_fuzzy_change, adjust=follow_rule_table
         )
-        self._options = ConfigParameters(self, node_options(FuzzyNodeOptions, "fuzzy_node"))
+        self._options = ConfigParameters(
+            self, node_options(FuzzyNodeOptions, "fuzzy_node"), self._on_options_change
+        )
         self.compensator = FuzzyCompensator(self._fuzzy.config)
         self.plan = PlanHolder(
             self.get_logger(),
             scenario.sim.period_ns,
             scenario.planner,
             lambda: self.get_clock().now().nanoseconds,
+            frames=self._options.config.plan_frames,
+            on_timed=timed_plan_publisher(self),
         )
         self.last_ns = -1
         self.steps = 0
@@ -61,9 +65,12 @@ class FuzzyNode(Node):
         )
         self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", 10)
         self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", 10)
-        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, raw=True)
+
+    def _on_options_change(self, opts: FuzzyNodeOptions) -> None:
+        self.plan.frames = opts.plan_frames
 
     def _on_fuzzy_change(self, cfg: FuzzyConfig) -> None:
         self.compensator = FuzzyCompensator(cfg)

@@ -19,7 +19,7 @@ import contextlib
 import time
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,8 +27,8 @@ from sensor_msgs.msg import JointState
 
 from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
-from wmr_tracking.ros.reference import PlanHolder
+from wmr_tracking.ros.qos import STATE_DEPTH
+from wmr_tracking.ros.reference import PlanHolder, subscribe_plan
 from wmr_tracking.series import RunTables, TrackingSeries
 
 OBSERVER_DEPTH = STATE_DEPTH
@@ -66,7 +66,7 @@ class Observer(Node):
         self.first_ns = -1
         self.start_wall = 0.0
         self.last_step_wall = 0.0
-        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        subscribe_plan(self, self.plan.on_plan)
         self.create_subscription(Odometry, "odom", self._on_odom_raw, qos, raw=True)
         self.create_subscription(
             JointState, "joint_states", self._raw["joints"].append, qos, raw=True

@@ -11,6 +11,8 @@ run info:
   and, in the message stamped t_{k+1}, the efforts τ1, τ2 applied over [t_k, t_{k+1});
 - ``/cmd_vel`` (geometry_msgs/TwistStamped) gives (v_c, w_c) answering the state at t_k;
 - ``/plan`` (nav_msgs/Path, the last valid one) gives the reference, evaluated at t_k;
+  an untimed one (all stamps equal, as Nav2 publishes it) is replaced by the plan
+  fuzzy_node timed from it, ``/fuzzy_node/timed_plan`` (fcmac_node's without it);
 - ``/fcmac/fhat`` and ``/fcmac/E_hat`` (geometry_msgs/Vector3Stamped, published every few
   steps) are held from their stamps on (zeros if the bag has none).
 
@@ -34,6 +36,7 @@ from typing import Any
 from rosbags.typesys import Stores, get_typestore
 
 from wmr_planner.reference import PublishedPlan, plan_from_poses
+from wmr_planner.untimed import is_untimed
 from wmr_tracking.bag.storage import BagReader, BagReadError
 from wmr_tracking.series import RunTables, TrackingSeries
 
@@ -50,10 +53,13 @@ PLAN = "/plan"
 FHAT = "/fcmac/fhat"
 E_HAT = "/fcmac/E_hat"
 
+TIMED_PLANS = ("/fuzzy_node/timed_plan", "/fcmac_node/timed_plan")
+"""Where the nodes publish an untimed plan as they timed it, in order of preference."""
+
 REQUIRED_TOPICS = (ODOM, JOINTS, CMD, PLAN)
 """Topics a bag must hold to give a series."""
 
-SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC)
+SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC, *TIMED_PLANS)
 """Every topic this module reads."""
 
 _TYPES = {
@@ -64,6 +70,7 @@ _TYPES = {
     FHAT: "geometry_msgs/msg/Vector3Stamped",
     E_HAT: "geometry_msgs/msg/Vector3Stamped",
     RUN_INFO_TOPIC: "std_msgs/msg/String",
+    **dict.fromkeys(TIMED_PLANS, "nav_msgs/msg/Path"),
 }
 
 _TABLES = {ODOM: "odom", JOINTS: "joints", CMD: "cmd", FHAT: "fhat", E_HAT: "E"}
@@ -179,13 +186,15 @@ def plan_from_path(msg: Any) -> PublishedPlan:
 class RecordedRun(RunTables):
     """What a bag holds of a run: the run's tables (see ``RunTables``) and about the bag.
 
-    ``plan`` is the last valid plan (``reference`` is rebuilt from it); ``info`` the run
+    ``plan`` is the last valid plan (``reference`` is rebuilt from it; an untimed one
+    as the node timed it); ``untimed_plans`` counts the untimed ones; ``info`` the run
     info (None if the bag has none); ``skipped`` counts the messages left out per topic
     (non-finite or incomplete); ``counts`` the messages per topic read, from the index.
     """
 
     path: Path = Path()
     plan: PublishedPlan | None = None
+    untimed_plans: int = 0
     info: RunInfo | None = None
     skipped: dict[str, int] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
@@ -195,15 +204,22 @@ class RecordedRun(RunTables):
         try:
             return super().series(name, a, b)
         except ValueError as err:
-            raise RunBagError(f"bag {self.path}: {err}") from None
+            why = ""
+            if self.reference is None and self.untimed_plans:
+                why = (
+                    f" (its {self.untimed_plans} /plan message(s) are untimed, and it holds "
+                    f"no {' or '.join(TIMED_PLANS)}: record those topics too)"
+                )
+            raise RunBagError(f"bag {self.path}: {err}{why}") from None
 
 
 class _Decoder:
     """Fills a RecordedRun from raw messages."""
 
-    def __init__(self, run: RecordedRun) -> None:
+    def __init__(self, run: RecordedRun, timed_plan: str | None = None) -> None:
         self.run = run
         self.store = get_typestore(Stores.ROS2_JAZZY)
+        self.timed_plan = timed_plan  # the node's timed plan this bag is read with
 
     def skip(self, topic: str) -> None:
         self.run.skipped[topic] = self.run.skipped.get(topic, 0) + 1
@@ -218,11 +234,23 @@ class _Decoder:
         msg: Any = self.store.deserialize_cdr(data, _TYPES[topic])
         if topic == PLAN:
             try:
-                plan = plan_from_path(msg)
+                plan = plan_from_poses(msg.poses, untimed=True)
+                if is_untimed(plan.t_ns):
+                    run.untimed_plans += 1  # the node's timed plan follows it
+                    return
                 run.reference = plan.reference()
                 run.plan = plan
             except ValueError:
                 self.skip(topic)  # the nodes keep the previous plan too
+        elif topic in TIMED_PLANS:
+            if topic != self.timed_plan:
+                return
+            try:
+                plan = plan_from_path(msg)
+                run.reference = plan.reference()
+                run.plan = plan
+            except ValueError:
+                self.skip(topic)
         elif topic == RUN_INFO_TOPIC:
             try:
                 run.info = RunInfo.from_json(msg.data)
@@ -253,7 +281,8 @@ def read_run(path: str | os.PathLike[str]) -> RecordedRun:
                     f"expected {_TYPES[topic]}"
                 )
             run.counts[topic] = reader.topics[topic].message_count
-        decoder = _Decoder(run)
+        timed = next((t for t in TIMED_PLANS if t in reader.topics), None)
+        decoder = _Decoder(run, timed)
         for message in reader.messages(wanted):
             try:
                 decoder.add(message.topic, message.data)

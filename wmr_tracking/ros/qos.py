@@ -16,3 +16,9 @@ PLAN_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 """Latched topics (plan, /wmr/run_info): a late subscriber gets the last message."""
+
+PLAN_VOLATILE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+"""``plan`` as Nav2's planner_server and ``ros2 topic pub`` publish it (volatile, depth 1)."""
+
+TIMED_PLAN_TOPIC = "~/timed_plan"
+"""Where fuzzy_node and fcmac_node publish an untimed plan as they timed it (latched)."""
