@@ -217,7 +217,7 @@ def test_plot_takes_the_scenario_when_the_bag_has_no_run_info(
     recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bare = copy_topics(recorded.bag, tmp_path / "bare", skip=(RUN_INFO_TOPIC,))
-    assert plot_main([str(bare), "--out", str(tmp_path / "a")]) == 1
+    assert plot_main([str(bare), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "give --scenario" in err, err
     metrics = tmp_path / "m.json"
@@ -268,7 +268,7 @@ def test_plot_draws_a_run_on_an_untimed_plan(
         assert results[key] == recorded.results[key], key
     capsys.readouterr()
     bare = untimed_copy(recorded.bag, tmp_path / "bare", None)
-    assert plot_main([str(bare), "--out", str(tmp_path / "g")]) == 1
+    assert plot_main([str(bare), "--out", str(tmp_path / "g")]) == 2
     err = capsys.readouterr().err
     assert "no valid plan was received" in err and "untimed" in err, err
     assert "/fuzzy_node/timed_plan" in err, err
@@ -316,7 +316,7 @@ def test_plot_reports_an_unreadable_input_in_one_line(
     make, pattern = BAD_INPUTS[case]
     path = make(recorded, tmp_path)
     out = tmp_path / "out"
-    assert plot_main([str(path), "--out", str(out)]) == 1
+    assert plot_main([str(path), "--out", str(out)]) == 2
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1, captured.err
@@ -329,7 +329,7 @@ def test_plot_reports_a_bad_result_among_inputs(
     recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bad = _not_json(recorded, tmp_path)
-    assert plot_main([str(recorded.bag), str(bad), "--out", str(tmp_path / "o")]) == 1
+    assert plot_main([str(recorded.bag), str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cannot read result" in err, err
 
@@ -348,7 +348,7 @@ def test_the_installed_plot_executable(recorded: rec.Recorded, tmp_path: Path) -
         [sys.executable, str(exe), str(tmp_path / "nope"), "--out", str(tmp_path / "g")],
         capture_output=True, text=True, timeout=120, env=ros_env(fresh_domain()), check=False,
     )  # fmt: skip
-    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
 
 
 # ---- --record refuses to overwrite ---------------------------------------------------------

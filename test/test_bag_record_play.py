@@ -587,7 +587,7 @@ def damaged_bag(tmp_path: Path, how: str) -> Path:
 def test_play_rejects_an_unreadable_bag(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], how: str, match: str
 ) -> None:
-    assert play_main([str(damaged_bag(tmp_path, how))]) == 1
+    assert play_main([str(damaged_bag(tmp_path, how))]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert line.startswith("bag_play: error: ")
     assert re.search(match, line), line
@@ -597,7 +597,7 @@ def test_play_rejects_what_it_cannot_play(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     make_small_bag(tmp_path / "bag")
-    assert play_main([str(tmp_path / "bag"), "--topics", "/nope"]) == 1
+    assert play_main([str(tmp_path / "bag"), "--topics", "/nope"]) == 2
     assert "bag_play: error: none of /nope is in bag" in capsys.readouterr().err
     with BagWriter(tmp_path / "ghost") as w:
         w.add_topic(
@@ -617,7 +617,7 @@ def test_play_rejects_what_it_cannot_play(
         "not playing /ghost: unknown message type 'nobody_msgs/msg/Ghost': cannot import "
         "nobody_msgs.msg (No module named 'nobody_msgs')"
     ]
-    assert play_main([str(tmp_path / "ghost"), "--topics", "/ghost"]) == 1
+    assert play_main([str(tmp_path / "ghost"), "--topics", "/ghost"]) == 2
     assert "error: nothing to play in bag" in capsys.readouterr().err
 
 
@@ -628,7 +628,7 @@ def test_record_refuses_a_non_empty_output(
     before = {
         p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "bag").iterdir()
     }
-    assert record_main(["-a", "-o", str(tmp_path / "bag")]) == 1
+    assert record_main(["-a", "-o", str(tmp_path / "bag")]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     out = tmp_path / "bag"
     assert (

@@ -490,7 +490,7 @@ def test_fcmac_gain_change_takes_effect(harness: Harness) -> None:
 REJECTED = [
     ("fcmac", "gains", [-1.0, 30.0, 200.0, 30.0], "gains"),
     ("fcmac", "gains", [1.0, 2.0], "gains must have 4 numbers"),
-    ("fcmac", "gains", "stiff", "gains must be a list of 4 numbers"),
+    ("fcmac", "gains", "stiff", "Wrong parameter type"),  # rclpy: the type stays double[]
     ("fcmac", "torque_limit", -1.0, "torque_limit"),
     ("fcmac", "torque_limit", math.nan, "torque_limit"),
     ("fcmac", "robust", "maybe", "robust must be one of"),

@@ -49,7 +49,12 @@ from wmr_sim.dynamics import RobotModel
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.params import (
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
 from wmr_tracking.ros.qos import STATE_QOS
 from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
 
@@ -77,6 +82,7 @@ class FcmacNode(Node):
         self._options = ConfigParameters(
             self, node_options(FcmacNodeOptions, "fcmac_node"), self._on_options_change
         )
+        refuse_unknown_parameters(self)
         self.controller = dynamic_controller(self._fcmac.config, self.model)
         self.state: Any = self.controller.initial_state()
         self.plan = PlanHolder(

@@ -31,7 +31,12 @@ from wmr_tracking.composition import follow_rule_table
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.params import (
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
 from wmr_tracking.ros.qos import STATE_QOS
 from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
 
@@ -48,6 +53,7 @@ class FuzzyNode(Node):
         self._options = ConfigParameters(
             self, node_options(FuzzyNodeOptions, "fuzzy_node"), self._on_options_change
         )
+        refuse_unknown_parameters(self)
         self.compensator = FuzzyCompensator(self._fuzzy.config)
         self.plan = PlanHolder(
             self.get_logger(),

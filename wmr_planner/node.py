@@ -22,7 +22,13 @@ from wmr_planner.spline import PlannerConfig
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.params import (
+    ConfigError,
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
 from wmr_tracking.ros.qos import PLAN_QOS
 
 
@@ -45,6 +51,7 @@ class PlannerNode(Node):
             on_change=lambda _: self._publish(),
             check=lambda cfg: self._prepare(cfg, self._options.config),
         )
+        refuse_unknown_parameters(self)
         try:
             self._prepare(self._planner.config, self._options.config)
         except ValueError as err:

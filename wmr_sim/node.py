@@ -15,7 +15,8 @@ readers are matched, and re-published every ``startup_retry`` s until answered; 
 without an answer for ``answer_timeout`` s, it steps on with zero torque (so that the
 graph survives a controller restart). At ``t_end`` it stops stepping; raising ``t_end``
 (or setting 0) at run time resumes it, with the answer to the last state if it came
-(so the run continues as if never stopped); a ``t_end`` already passed is refused.
+(so the run continues as if never stopped); a ``t_end`` already passed is refused,
+whether the sim is running or stopped.
 realtime: the same start (the first state held until it is answered), then a step on
 every tick of a wall-clock (steady) timer at ``control_rate``, with the newest answer
 on ``wheel_torques_stamped`` held. An answer more than ``max_lag`` s of sim time behind
@@ -53,7 +54,12 @@ from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_acti
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.params import (
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
 from wmr_tracking.ros.qos import STATE_QOS
 
 
@@ -71,6 +77,7 @@ class SimNode(Node):
             on_change=self._on_options_change,
             check=self._check_options,
         )
+        refuse_unknown_parameters(self)
         cfg: SimConfig = self._sim_params.config
         self.period_ns = cfg.period_ns
         self.integrator = Integrator(self.model, self.period_ns / 1e9, cfg.substeps)
@@ -110,12 +117,18 @@ class SimNode(Node):
         )
 
     def _check_options(self, opts: SimNodeOptions) -> None:
-        """Refuse a t_end that a finished sim has already passed (it could not resume)."""
+        """Refuse a new t_end at or before the current sim time, running or finished."""
         passed = opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns
-        if self.finished and passed and opts.t_end != self.options.t_end:
+        if passed and opts.t_end != self.options.t_end:
+            now = self.t_ns / 1e9
+            if self.finished:
+                raise ValueError(
+                    f"the sim stopped at t = {now:g} s; to resume, set t_end > "
+                    f"{now:g} (or 0: never stop), got {opts.t_end:g}"
+                )
             raise ValueError(
-                f"the sim stopped at t = {self.t_ns / 1e9:g} s; to resume, set t_end > "
-                f"{self.t_ns / 1e9:g} (or 0: never stop), got {opts.t_end:g}"
+                f"t_end {opts.t_end:g} s has already passed: the sim is at t = {now:g} s; "
+                f"set t_end > {now:g} (or 0: never stop)"
             )
 
     def _on_options_change(self, opts: SimNodeOptions) -> None:

@@ -1,8 +1,10 @@
 """Command lines ``bag_record`` and ``bag_play`` (also ``python -m wmr_tracking.bag.cli``).
 
-Exit codes: 0 on success or a clean stop (SIGINT, SIGTERM), 1 when the bag cannot be
-written or read (the reason on one line of stderr), 2 for bad usage. Arguments after
-``--ros-args`` go to rclpy. DDS discovery stays on this machine
+Exit codes: 0 on success or a clean stop (SIGINT, SIGTERM); 2 for bad usage and bad
+input, found before any work starts (a missing or unreadable bag, a directory that is
+not a bag, a bag without messages, a non-empty ``-o``, an unknown topic); 1 when
+writing or playing fails once started (a full disk). The reason is one line of stderr.
+Arguments after ``--ros-args`` go to rclpy. DDS discovery stays on this machine
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless the environment says otherwise.
 """
 
@@ -36,9 +38,14 @@ def _split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str] | 
         return args[: args.index("--ros-args")], full
 
 
-def _error(prog: str, text: object) -> int:
+def _error(prog: str, text: object, code: int = 1) -> int:
     print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
-    return 1
+    return code
+
+
+def _bad_input(prog: str, text: object) -> int:
+    """Bad input, found before any work starts: exit code 2, as for bad usage."""
+    return _error(prog, text, 2)
 
 
 def _localhost_discovery() -> None:
@@ -126,7 +133,7 @@ def record_main(argv: Sequence[str] | None = None) -> int:
     try:
         check_output_path(ns.output)
     except BagError as exc:
-        return _error(parser.prog, exc)
+        return _bad_input(parser.prog, exc)
     with stop_on_signals() as stop:
         context = Context()
         if (code := _init_ros(parser.prog, context, ros_args)) != 0:
@@ -237,10 +244,10 @@ def play_main(argv: Sequence[str] | None = None) -> int:
     try:
         reader = BagReader(ns.bag)
     except BagError as exc:
-        return _error(parser.prog, exc)
+        return _bad_input(parser.prog, exc)
     with reader, stop_on_signals() as stop:
         if reader.message_count == 0:
-            return _error(parser.prog, f"bag {ns.bag} has no messages")
+            return _bad_input(parser.prog, f"bag {ns.bag} has no messages")
         try:
             classes = select_topics(reader, ns.topics, warn)
             options = PlayOptions(
@@ -253,7 +260,7 @@ def play_main(argv: Sequence[str] | None = None) -> int:
                 wait_for_acks_s=ns.wait_for_acks,
             )
         except PlayError as exc:
-            return _error(parser.prog, exc)
+            return _bad_input(parser.prog, exc)
         context = Context()
         if (code := _init_ros(parser.prog, context, ros_args)) != 0:
             return code

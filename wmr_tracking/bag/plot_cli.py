@@ -20,8 +20,8 @@ it); ``--scenario`` overrides it, and is needed for bags recorded without it. Th
 figure is re-planned from that scenario's planner config; the trajectories figure draws
 the plan the bag holds.
 
-Exit codes: 0 on success; 1 when an input cannot be read or drawn (the reason on one
-line of stderr); 2 for bad usage. No ROS here: bags are read with rosbags.
+Exit codes: 0 on success; 2 for bad usage and when an input cannot be read or drawn
+(the reason on one line of stderr). No ROS here: bags are read with rosbags.
 """
 
 from __future__ import annotations
@@ -265,7 +265,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ns.json.write_text(json.dumps(output, indent=2) + "\n", encoding="utf-8")
     except PlotError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr, flush=True)
-        return 1
+        return 2
     for path in written:
         print(f"figure written to {path}")
     if ns.json:

@@ -10,14 +10,22 @@ a config file. The descriptor's range, from the same FieldDoc, is what
 ``ConfigError`` naming the parameter; a bad value at run time is rejected with the
 reason.
 
+Parameters keep their declared type (``dynamic_typing`` is off): a whole number given to
+a double parameter (``-p torque_limit:=500``, ``ros2 param set ... torque_limit 500``) or
+to a double array is converted to double before rclpy checks the type; any other type
+is refused (rclpy's reason: ``Wrong parameter type``). A parameter name a node does not
+declare is refused at start (:func:`refuse_unknown_parameters`), naming the nearest one.
+
 ``tools/param_tables.py`` prints the README's parameter tables.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import sys
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
@@ -77,7 +85,7 @@ def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:
     """The ParameterDescriptor of a field: description, unit, range, read_only."""
     text = doc.doc + (f" [{doc.unit}]" if doc.unit else "")
     desc = ParameterDescriptor(name=name, description=text, read_only=doc.read_only)
-    desc.dynamic_typing = True
+    desc.dynamic_typing = False  # the type is the default's (ints are converted: coerce)
     if doc.low is not None or doc.high is not None:
         low = doc.low if doc.low is not None else -_FLOAT_MAX
         high = doc.high if doc.high is not None else _FLOAT_MAX
@@ -150,6 +158,68 @@ def from_parameter_value(
     return _shape_like(list(raw), default)
 
 
+_DOUBLES: weakref.WeakKeyDictionary[Node, dict[str, Parameter.Type]] = weakref.WeakKeyDictionary()
+"""Per node, the declared type of each double and double-array parameter."""
+
+
+def coerce(param: Parameter, kind: Parameter.Type) -> Parameter:
+    """``param`` with whole numbers turned into doubles for a double (array) parameter."""
+    value = param.value
+    if kind == Parameter.Type.DOUBLE and param.type_ == Parameter.Type.INTEGER:
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(value))
+    if kind == Parameter.Type.DOUBLE_ARRAY and param.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in value])
+    return param
+
+
+def _typed(node: Node) -> dict[str, Parameter.Type]:
+    """The node's double-typed parameters; converts what is set to them (once per node)."""
+    kinds = _DOUBLES.get(node)
+    if kinds is None:
+        kinds = _DOUBLES[node] = {}
+
+        def convert(params: list[Parameter]) -> list[Parameter]:
+            return [coerce(p, kinds[p.name]) if p.name in kinds else p for p in params]
+
+        node.add_pre_set_parameters_callback(convert)
+    return kinds
+
+
+def _known_names() -> dict[str, str]:
+    """Every parameter of the four nodes, and the node it belongs to."""
+    known: dict[str, str] = {}
+    for node_name, configs in node_configs():
+        for cfg in configs:
+            for f in dataclasses.fields(cfg):
+                if _is_exposed(getattr(cfg, f.name)):
+                    known.setdefault(f.name, node_name)
+    return known
+
+
+def refuse_unknown_parameters(node: Node) -> None:
+    """Refuse a parameter override (``-p``, ``--params-file``) that ``node`` does not declare.
+
+    Raises ``ConfigError`` naming the nearest declared parameter. A parameter of another
+    of the four nodes (a params file shared by the graph, a ``/**`` section) is logged
+    as ignored instead.
+    """
+    overrides: Mapping[str, Any] = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(n for n in overrides if not node.has_parameter(n))
+    if not unknown:
+        return
+    others = _known_names()
+    mine = sorted(node._parameters)  # every declared name (rclpy's own included)
+    for name in unknown:
+        if name in others:
+            node.get_logger().warn(
+                f"parameter {name} is {others[name]}'s, not {node.get_name()}'s: ignored"
+            )
+            continue
+        nearest = difflib.get_close_matches(name, mine, n=1, cutoff=0.0)
+        hint = f"; did you mean {nearest[0]}?" if nearest else ""
+        raise ConfigError(f"{node.get_name()} has no parameter {name}{hint}")
+
+
 class ConfigParameters(Generic[C]):
     """Declares a config's fields as parameters on ``node`` and keeps the config current.
 
@@ -183,9 +253,16 @@ class ConfigParameters(Generic[C]):
             if _is_exposed(getattr(defaults, f.name))
         }
         values: dict[str, Any] = {}
+        kinds = _typed(node)
+        overrides: dict[str, Parameter] = getattr(node, "_parameter_overrides", {})
         for name, field in self._fields.items():
             default = getattr(defaults, field.name)
             doc = field_doc(field)
+            kind = Parameter.Type.from_parameter_value(to_parameter_value(default))
+            if kind in (Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY):
+                kinds[name] = kind
+                if name in overrides:  # rclpy has no hook for overrides: -p torque_limit:=500
+                    overrides[name] = coerce(overrides[name], kind)
             try:
                 param = node.declare_parameter(
                     name, to_parameter_value(default), descriptor(name, doc, default)
