@@ -40,6 +40,7 @@ from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.launcher import run_graph
 from wmr_tracking.metrics import format_table, tracking_metrics
+from wmr_tracking.node_record import NODE_CONFIG_PREFIX, config_fields
 from wmr_tracking.series import TrackingSeries
 
 pytestmark = pytest.mark.graph
@@ -213,20 +214,95 @@ def test_plot_compares_bags_and_results(
     assert steps_row.split()[1:] == [str(STEPS), str(STEPS), "500"]
 
 
+def node_config_topics(bag: Path) -> tuple[str, ...]:
+    with BagReader(bag) as reader:
+        return tuple(t for t in reader.topics if t.startswith(NODE_CONFIG_PREFIX))
+
+
+def test_the_bag_records_what_each_node_ran(recorded: rec.Recorded) -> None:
+    run_ = read_run(recorded.bag)
+    assert sorted(run_.node_configs) == ["fcmac_node", "fuzzy_node", "planner_node", "sim_node"]
+    want = load_scenario(rec.SCENARIO)
+    configs = {n: c.configs for n, c in run_.node_configs.items()}
+    assert configs["fuzzy_node"]["fuzzy"] == config_fields(want.fuzzy)
+    assert configs["fcmac_node"]["fcmac"] == config_fields(want.fcmac)
+    assert configs["planner_node"]["planner"] == config_fields(want.planner)
+    assert configs["sim_node"]["sim"] == config_fields(want.sim)
+    assert configs["sim_node"]["sim_node"]["t_end"] == rec.T_END
+    assert {c.scenario for c in run_.node_configs.values()} == {rec.SCENARIO}
+
+
 def test_plot_takes_the_scenario_when_the_bag_has_no_run_info(
     recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    bare = copy_topics(recorded.bag, tmp_path / "bare", skip=(RUN_INFO_TOPIC,))
+    # the node records alone say what ran
+    no_info = copy_topics(recorded.bag, tmp_path / "no_info", skip=(RUN_INFO_TOPIC,))
+    metrics = tmp_path / "n.json"
+    assert plot_main([str(no_info), "--out", str(tmp_path / "n"), "--json", str(metrics)]) == 0
+    out = capsys.readouterr().out
+    assert "config fuzzy from the bag's /wmr/node_config/fuzzy_node" in out
+    assert "config robot from the bag's /wmr/node_config/sim_node" in out
+    assert table_rows(out)["scenario"] == rec.SCENARIO
+    results = json.loads(metrics.read_text(encoding="utf-8"))
+    assert results["position_error_final_m"] == recorded.results["position_error_final_m"]
+    # neither: --scenario is needed
+    skip = (RUN_INFO_TOPIC, *node_config_topics(recorded.bag))
+    bare = copy_topics(recorded.bag, tmp_path / "bare", skip=skip)
     assert plot_main([str(bare), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "give --scenario" in err, err
     metrics = tmp_path / "m.json"
     args = [str(bare), "--out", str(tmp_path / "b"), "--scenario", rec.SCENARIO, "--json"]
     assert plot_main([*args, str(metrics)]) == 0
+    assert f"config fuzzy from --scenario {rec.SCENARIO}" in capsys.readouterr().out
     results = json.loads(metrics.read_text(encoding="utf-8"))
     for key in ("position_error_final_m", "torque_peak_Nm", "velocity_error_rms", "steps_missing"):
         assert results[key] == recorded.results[key], key
     assert len(list((tmp_path / "b").iterdir())) == len(plots.FILES)
+
+
+def with_records(source: Path, target: Path, change: dict[str, dict[str, dict[str, Any]]]) -> Path:
+    """A copy of bag ``source`` whose node records say ``change`` (node -> config -> fields)."""
+    with BagReader(source) as reader, BagWriter(target) as writer:
+        for name, topic in reader.topics.items():
+            writer.add_topic(
+                name, topic.type, offered_qos=topic.offered_qos, type_hash=topic.type_hash
+            )
+        for message in reader.messages():
+            data = message.data
+            node = message.topic.removeprefix(NODE_CONFIG_PREFIX)
+            if message.topic.startswith(NODE_CONFIG_PREFIX) and node in change:
+                old: Any = rec.TS.deserialize_cdr(data, "std_msgs/msg/String")
+                doc = json.loads(old.data)
+                for key, fields_ in change[node].items():
+                    doc["configs"][key].update(fields_)
+                text = rec.string(json.dumps(doc))
+                data = bytes(rec.TS.serialize_cdr(text, "std_msgs/msg/String"))
+            writer.write(message.topic, data, message.timestamp_ns)
+    return target
+
+
+def test_plot_says_what_ran_not_what_the_scenario_says(
+    recorded: rec.Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A run by hand with -p controller:=kanayama and -p controller:=pi, drawn with
+    --scenario: the bag's records win, and no membership figure is drawn."""
+    bag = with_records(
+        recorded.bag,
+        tmp_path / "by_hand",
+        {"fuzzy_node": {"fuzzy": {"controller": "kanayama"}},
+         "fcmac_node": {"fcmac": {"controller": "pi"}}},
+    )  # fmt: skip
+    out = tmp_path / "f"
+    metrics = tmp_path / "m.json"
+    args = [str(bag), "--scenario", "fig9_a", "--out", str(out), "--json", str(metrics)]
+    assert plot_main(args) == 0
+    text = capsys.readouterr().out
+    assert "config fuzzy from the bag's /wmr/node_config/fuzzy_node" in text
+    results = json.loads(metrics.read_text(encoding="utf-8"))
+    assert (results["kinematic_controller"], results["dynamic_controller"]) == ("kanayama", "pi")
+    assert plots.FILES["membership"] not in {p.name for p in out.iterdir()}
+    assert plots.FILES["path"] in {p.name for p in out.iterdir()}
 
 
 def untimed_copy(source: Path, target: Path, timed_topic: str | None) -> Path:

@@ -31,8 +31,8 @@ from rclpy.parameter import Parameter
 
 from wmr_common.fields import FieldDoc, field_doc
 from wmr_tracking.bag.plot_cli import PlotError, scenario_of
-from wmr_tracking.bag.series import RunInfo, run_info_json
-from wmr_tracking.composition import COMPONENTS, load_scenario
+from wmr_tracking.bag.series import RecordedRun, RunInfo, run_info_json
+from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario
 from wmr_tracking.config import build, config_dir, load_yaml
 from wmr_tracking.nodes import node_configs
 from wmr_tracking.ros.params import ConfigParameters, to_parameter_value
@@ -297,12 +297,17 @@ def _info(yaml_text: str, name: str = "fig9_a") -> RunInfo:
     )  # fmt: skip
 
 
+def _scenario_of(info: RunInfo, bag: str) -> Scenario:
+    """plot's scenario for a bag with this run info and no node records."""
+    return scenario_of(RecordedRun(info=info), None, Path(bag))[0]
+
+
 def test_the_plot_tool_composes_the_scenario_run_info_carries(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     text = (config_dir() / "scenarios" / "fig9_a.yaml").read_text(encoding="utf-8")
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # nothing may be written there
-    got = scenario_of(_info(text), None, Path("some_bag"))
+    got = _scenario_of(_info(text), "some_bag")
     want = load_scenario("fig9_a")
     assert got.name == want.name == "fig9_a"
     assert got.source == "/wmr/run_info scenario_yaml"
@@ -310,17 +315,17 @@ def test_the_plot_tool_composes_the_scenario_run_info_carries(
         assert getattr(got, key) == getattr(want, key)
     assert list(tmp_path.iterdir()) == []
     # a scenario text without a name takes the recorded name
-    assert scenario_of(_info("fcmac: {robust: sgn}\n", "mine"), None, Path("b")).name == "mine"
+    assert _scenario_of(_info("fcmac: {robust: sgn}\n", "mine"), "b").name == "mine"
 
 
 def test_a_bad_carried_scenario_is_a_plot_error_naming_where() -> None:
     with pytest.raises(
         PlotError, match=r"^scenario of bag b: /wmr/run_info scenario_yaml:\d+:\d+: invalid YAML"
     ):
-        scenario_of(_info("sim:\n  - [unclosed\n"), None, Path("b"))
+        _scenario_of(_info("sim:\n  - [unclosed\n"), "b")
     with pytest.raises(
         PlotError,
         match=r"^scenario of bag b: .*disturbance_seed must be an integer in \[0, 2147483647\], "
         r"got 1099511627776$",
     ):
-        scenario_of(_info("sim: {disturbance_seed: 1099511627776}\n"), None, Path("b"))
+        _scenario_of(_info("sim: {disturbance_seed: 1099511627776}\n"), "b")

@@ -15,6 +15,7 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from test.rosgraph import fresh_domain, ros_env
 from test.test_bad_input import drive_sim
@@ -23,7 +24,9 @@ from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.node import PlannerNode
 from wmr_sim.node import SimNode
+from wmr_tracking.node_record import NodeConfig
 from wmr_tracking.ros.params import ConfigError
+from wmr_tracking.ros.qos import PLAN_QOS
 
 # ---- a misspelt parameter is refused at start ---------------------------------------------
 
@@ -138,3 +141,34 @@ def test_running_sim_refuses_a_t_end_already_passed(harness: Harness) -> None:
     assert sim.set_parameters([Parameter("t_end", value=0.005)])[0].successful
     drive_sim(harness, sim, pub, 3, lambda k: 1.0)
     assert (sim.finished, sim.k, sim.t_ns) == (True, 5, 5 * MS)
+
+
+# ---- the effective configuration ------------------------------------------------------------
+
+
+def test_nodes_log_and_publish_what_they_run(
+    harness: Harness, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """-p controller:=kanayama and -p controller:=pi: the record says so, and follows changes."""
+    records = harness.collect(String, "/wmr/node_config/fuzzy_node", PLAN_QOS)
+    fcmac_records = harness.collect(String, "/wmr/node_config/fcmac_node", PLAN_QOS)
+    fuzzy = harness.add(
+        FuzzyNode(harness.context, parameter_overrides=params(controller="kanayama"))
+    )
+    harness.add(FcmacNode(harness.context, parameter_overrides=params(controller="pi")))
+    err = capfd.readouterr().err
+    assert "[fuzzy_node]: running fuzzy: enabled=True, controller=kanayama," in err, err
+    assert "[fcmac_node]: running fcmac: controller=pi," in err, err
+    assert "[fcmac_node]: running fcmac_node: use_stamped=True," in err, err
+    harness.spin_until(lambda: bool(records and fcmac_records), "the latched records")
+    doc = NodeConfig.from_json(records[-1].data)
+    assert doc.node == "fuzzy_node" and doc.scenario == "defaults"
+    assert doc.configs["fuzzy"]["controller"] == "kanayama"
+    assert NodeConfig.from_json(fcmac_records[-1].data).configs["fcmac"]["controller"] == "pi"
+    assert fuzzy.set_parameters([Parameter("kanayama_gains", value=[2.0, 4.0, 4.0])])[0].successful
+    harness.spin_until(lambda: len(records) >= 2, "the record after the change")
+    assert NodeConfig.from_json(records[-1].data).configs["fuzzy"]["kanayama_gains"] == [2, 4, 4]
+    # a refused change publishes nothing new
+    assert not fuzzy.set_parameters([Parameter("diagnostics_every", value=0)])[0].successful
+    harness.spin_for(0.2)
+    assert len(records) == 2

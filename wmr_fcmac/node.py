@@ -48,6 +48,7 @@ from wmr_fcmac.options import FcmacNodeOptions
 from wmr_sim.dynamics import RobotModel
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.node_config import ConfigRecord
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import (
     ConfigParameters,
@@ -124,6 +125,15 @@ class FcmacNode(Node):
         else:
             self.create_subscription(Twist, "cmd_vel", self._on_cmd, INPUT_QOS)
         self.create_timer(0.05, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.config_record = ConfigRecord(
+            self,
+            scenario.name,
+            lambda: {
+                "fcmac": self._fcmac.config,
+                "robot": scenario.robot,
+                "fcmac_node": self._options.config,
+            },
+        )
 
     def _on_options_change(self, opts: FcmacNodeOptions) -> None:
         self.plan.frames = opts.plan_frames

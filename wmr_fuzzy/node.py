@@ -30,6 +30,7 @@ from wmr_fuzzy.options import FuzzyNodeOptions
 from wmr_tracking.composition import follow_rule_table
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.node_config import ConfigRecord
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import (
     ConfigParameters,
@@ -74,6 +75,11 @@ class FuzzyNode(Node):
         self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, raw=True)
+        self.config_record = ConfigRecord(
+            self,
+            scenario.name,
+            lambda: {"fuzzy": self._fuzzy.config, "fuzzy_node": self._options.config},
+        )
 
     def _on_options_change(self, opts: FuzzyNodeOptions) -> None:
         self.plan.frames = opts.plan_frames

@@ -21,6 +21,7 @@ from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_config import ConfigRecord
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import (
     ConfigError,
@@ -56,6 +57,11 @@ class PlannerNode(Node):
             self._prepare(self._planner.config, self._options.config)
         except ValueError as err:
             raise ConfigError(f"planner: {err}") from err
+        self.config_record = ConfigRecord(
+            self,
+            scenario.name,
+            lambda: {"planner": self._planner.config, "planner_node": self._options.config},
+        )
         self._publish()
 
     def _prepare(self, cfg: PlannerConfig, opts: PlannerNodeOptions) -> None:

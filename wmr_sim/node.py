@@ -53,6 +53,7 @@ from wmr_sim.options import SimNodeOptions
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
+from wmr_tracking.ros.node_config import ConfigRecord
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
 from wmr_tracking.ros.params import (
     ConfigParameters,
@@ -114,6 +115,15 @@ class SimNode(Node):
         self.get_logger().info(
             f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, scenario "
             f"{scenario.name!r}, t_end {self.options.t_end:g} s"
+        )
+        self.config_record = ConfigRecord(
+            self,
+            scenario.name,
+            lambda: {
+                "sim": self._sim_params.config,
+                "robot": scenario.robot,
+                "sim_node": self.options,
+            },
         )
 
     def _check_options(self, opts: SimNodeOptions) -> None:

@@ -14,11 +14,15 @@ torques and position error, ``<name>_torques.png`` and ``<name>_position_error.p
 and draws every input's metrics side by side (``<name>_metrics.png``). A JSON result
 holds metrics but no time series: it joins the table and the metrics figure.
 
-The scenario (robot a, b for the wheel rates; planner and fuzzy configs for Figs. 5,
-7-8) is the one the bag's ``/wmr/run_info`` names and carries (the launcher publishes
-it); ``--scenario`` overrides it, and is needed for bags recorded without it. The path
-figure is re-planned from that scenario's planner config; the trajectories figure draws
-the plan the bag holds.
+The configs (robot a, b for the wheel rates; planner and fuzzy configs for Figs. 5,
+7-8; the controllers the metrics name) are what ran: each node's
+``/wmr/node_config/<node>`` in the bag (robot: sim_node's, else fcmac_node's). What the
+bag lacks comes from ``--scenario``, else from the scenario ``/wmr/run_info`` carries
+(the launcher publishes it); with neither, a bag that lacks a config needs
+``--scenario``. The output says where each config came from. The path figure is
+re-planned from the planner config (none for an untimed plan, which no planner made);
+the membership figure is drawn for a fuzzy kinematic controller only; the trajectories
+figure draws the plan the bag holds.
 
 Exit codes: 0 on success; 2 for bad usage and when an input cannot be read or drawn
 (the reason on one line of stderr). No ROS here: bags are read with rosbags.
@@ -27,6 +31,7 @@ Exit codes: 0 on success; 2 for bad usage and when an input cannot be read or dr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -34,11 +39,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, RunInfo, read_run
+from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, read_run
 from wmr_tracking.bag.storage import BagError
-from wmr_tracking.composition import Scenario, load_scenario
-from wmr_tracking.config import parse_yaml
+from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario
+from wmr_tracking.config import build, parse_yaml
 from wmr_tracking.metrics import format_table, run_results
+from wmr_tracking.node_record import NODE_CONFIG_PREFIX
 from wmr_tracking.series import TrackingSeries
 
 PROG = "plot"
@@ -50,27 +56,73 @@ class PlotError(Exception):
 
 @dataclass(frozen=True)
 class BagRun:
-    """One bag's run: where it came from, its scenario, series and results."""
+    """One bag's run: where it came from, its scenario, series, results, config sources."""
 
     run: RecordedRun
     scenario: Scenario
     series: TrackingSeries
     results: dict[str, Any]
+    sources: dict[str, str]
 
 
-def scenario_of(info: RunInfo | None, scenario_arg: str | None, bag: Path) -> Scenario:
-    """The scenario to draw a bag with: ``scenario_arg`` if given, else the recorded one."""
+CONFIG_NODES: dict[str, tuple[str, ...]] = {
+    "robot": ("sim_node", "fcmac_node"),
+    "sim": ("sim_node",),
+    "planner": ("planner_node",),
+    "fuzzy": ("fuzzy_node",),
+    "fcmac": ("fcmac_node",),
+}
+"""Each scenario component, and the nodes whose record holds it, in order of preference."""
+
+
+def scenario_of(
+    run: RecordedRun, scenario_arg: str | None, bag: Path
+) -> tuple[Scenario, dict[str, str]]:
+    """The configs that ran, and where each came from (component -> source).
+
+    A node's record in the bag first; what no record holds from ``scenario_arg``, else
+    from the run info's scenario; with neither, only a bag with every record is drawn.
+    """
+    info = run.info
+    records = run.node_configs
+    found: dict[str, tuple[str, Any]] = {}
+    for component, nodes in CONFIG_NODES.items():
+        for node in nodes:
+            record = records.get(node)
+            if record is not None and component in record.configs:
+                found[component] = (node, record.configs[component])
+                break
     try:
         if scenario_arg is not None:
-            return load_scenario(scenario_arg)
-        if info is None:
+            base = load_scenario(scenario_arg)
+            fallback = f"--scenario {scenario_arg}"
+        elif info is not None:
+            source = f"{RUN_INFO_TOPIC} scenario_yaml"
+            data = parse_yaml(info.scenario_yaml, source)
+            base = load_scenario({"name": info.scenario, **data}, source=source)
+            fallback = f"{RUN_INFO_TOPIC} (scenario {info.scenario})"
+        elif len(found) == len(CONFIG_NODES):
+            base = load_scenario(None)
+            fallback = "defaults"
+        else:
+            lacking = ", ".join(c for c in CONFIG_NODES if c not in found)
             raise PlotError(
                 f"bag {bag} carries no {RUN_INFO_TOPIC} (it was not recorded with "
-                "the launcher's --record): give --scenario NAME"
+                f"the launcher's --record) and no node record of {lacking}: give --scenario NAME"
             )
-        source = f"{RUN_INFO_TOPIC} scenario_yaml"
-        data = parse_yaml(info.scenario_yaml, source)
-        return load_scenario({"name": info.scenario, **data}, source=source)
+        replaced: dict[str, Any] = {}
+        sources: dict[str, str] = {}
+        for component in CONFIG_NODES:
+            if component in found:
+                node, fields = found[component]
+                topic = NODE_CONFIG_PREFIX + node
+                replaced[component] = build(COMPONENTS[component], fields, f"bag {topic}")
+                sources[component] = f"the bag's {topic}"
+            else:
+                sources[component] = fallback
+        names = [r.scenario for r in records.values() if r.scenario]
+        name = info.scenario if info is not None else (names[0] if names else base.name)
+        return dataclasses.replace(base, name=name, **replaced), sources
     except (FileNotFoundError, ValueError) as exc:
         raise PlotError(f"scenario of bag {bag}: {exc}") from None
 
@@ -99,8 +151,8 @@ def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
         run = read_run(path)
     except BagError as exc:
         raise PlotError(str(exc)) from None
-    scenario = scenario_of(run.info, scenario_arg, path)
-    if scenario_arg is None and run.info is not None:
+    scenario, sources = scenario_of(run, scenario_arg, path)
+    if sources["robot"].startswith(RUN_INFO_TOPIC) and run.info is not None:
         a, b = run.info.a, run.info.b
     else:
         a, b = scenario.robot.a, scenario.robot.b
@@ -108,7 +160,7 @@ def load_bag(path: Path, scenario_arg: str | None) -> BagRun:
         series = run.series(scenario.name, a, b)
     except BagError as exc:
         raise PlotError(str(exc)) from None
-    return BagRun(run, scenario, series, bag_results(run, scenario, series))
+    return BagRun(run, scenario, series, bag_results(run, scenario, series), sources)
 
 
 def load_json_result(path: Path) -> dict[str, Any]:
@@ -157,14 +209,16 @@ def plot_one(bag: BagRun, out: Path) -> list[Path]:
     from wmr_tracking.plots import write_series_figures
 
     plan = bag.run.plan
-    assert plan is not None  # a series was built from it
+    if plan is None:
+        raise PlotError(f"bag {bag.run.path} holds no valid plan")
+    fuzzy = bag.scenario.fuzzy
     try:
-        path = plan_path(bag.scenario.planner)
+        path = None if bag.run.untimed_plans else plan_path(bag.scenario.planner)
         return write_series_figures(
             bag.series,
             out,
             path=path,
-            fuzzy=bag.scenario.fuzzy,
+            fuzzy=fuzzy if fuzzy.label in ("fuzzy", "fuzzy_signed") else None,
             plan_xy=(plan.x, plan.y),
             kappa_max=bag.scenario.planner.kappa_max,
         )
@@ -243,6 +297,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if ns.bag.suffix == ".json":
                 raise PlotError(f"{ns.bag}: one input must be a bag (a JSON result has no series)")
             bag = load_bag(ns.bag, ns.scenario)
+            for component, source in bag.sources.items():
+                print(f"config {component} from {source}")
             print(format_table(bag.results), flush=True)
             output: Any = bag.results
             written = plot_one(bag, ns.out)

@@ -23,6 +23,9 @@ stamps (sim time), so a state the sim re-published at start counts once.
 ``/wmr/run_info`` (std_msgs/String holding a JSON document, published latched by the
 launcher) names the scenario and carries its file, so that the bag alone says how to
 draw it; :func:`run_info_json` writes that document and :class:`RunInfo` reads it.
+``/wmr/node_config/<node>`` (the same, published latched by each node at start and on
+every parameter change) holds the configs the node runs (``wmr_tracking.node_record``);
+``RecordedRun.node_configs`` keeps each node's last one.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from rosbags.typesys import Stores, get_typestore
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_planner.untimed import is_untimed
 from wmr_tracking.bag.storage import BagReader, BagReadError
+from wmr_tracking.node_record import NODE_CONFIG_PREFIX, NodeConfig
 from wmr_tracking.series import RunTables, TrackingSeries
 
 RUN_INFO_TOPIC = "/wmr/run_info"
@@ -45,6 +49,7 @@ RUN_INFO_TOPIC = "/wmr/run_info"
 
 RUN_INFO_KIND = "wmr_tracking/run_info"
 RUN_INFO_VERSION = 1
+
 
 ODOM = "/odom"
 JOINTS = "/joint_states"
@@ -195,6 +200,7 @@ class RecordedRun(RunTables):
     path: Path = Path()
     plan: PublishedPlan | None = None
     untimed_plans: int = 0
+    node_configs: dict[str, NodeConfig] = field(default_factory=dict)
     info: RunInfo | None = None
     skipped: dict[str, int] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
@@ -230,6 +236,15 @@ class _Decoder:
         if table is not None:
             if not run.add(table, data):
                 self.skip(topic)
+            return
+        if topic.startswith(NODE_CONFIG_PREFIX):
+            text: Any = self.store.deserialize_cdr(data, "std_msgs/msg/String")
+            try:
+                run.node_configs[topic.removeprefix(NODE_CONFIG_PREFIX)] = NodeConfig.from_json(
+                    text.data
+                )
+            except ValueError as exc:
+                raise RunBagError(f"bag {run.path}: bad {topic}: {exc}") from None
             return
         msg: Any = self.store.deserialize_cdr(data, _TYPES[topic])
         if topic == PLAN:
@@ -274,11 +289,12 @@ def read_run(path: str | os.PathLike[str]) -> RecordedRun:
                 f"(its topics: {have})"
             )
         wanted = [t for t in SERIES_TOPICS if t in reader.topics]
+        wanted += [t for t in reader.topics if t.startswith(NODE_CONFIG_PREFIX)]
         for topic in wanted:
-            if reader.topics[topic].type != _TYPES[topic]:
+            expected = _TYPES.get(topic, "std_msgs/msg/String")
+            if reader.topics[topic].type != expected:
                 raise RunBagError(
-                    f"bag {run.path}: {topic} is {reader.topics[topic].type}, "
-                    f"expected {_TYPES[topic]}"
+                    f"bag {run.path}: {topic} is {reader.topics[topic].type}, expected {expected}"
                 )
             run.counts[topic] = reader.topics[topic].message_count
         timed = next((t for t in TIMED_PLANS if t in reader.topics), None)
