@@ -672,3 +672,14 @@ def test_group_by_picks_the_keys_of_a_summary_group(tmp_path: Path) -> None:
     assert [(g["variant"], g["n"]) for g in groups] == [("paper", "2"), ("none", "2")]
     with pytest.raises(ValueError, match=r"group_by must be a list of grid keys"):
         parse_sweep({**data, "group_by": ["sim.initial_pose.0"]})
+
+
+def test_sweep_takes_a_name_in_config_sweeps(tmp_path: Path) -> None:
+    from wmr_tracking.sweep.cli import resolve_sweep_file
+
+    assert resolve_sweep_file(Path("example")) == config_dir() / "sweeps" / "example.yaml"
+    assert resolve_sweep_file(Path("example.yaml")) == config_dir() / "sweeps" / "example.yaml"
+    with pytest.raises(
+        ValueError, match=r"no sweep file 'nope'; known in config/sweeps: \[.*'example'"
+    ):
+        resolve_sweep_file(Path("nope"))

@@ -186,7 +186,7 @@ def test_best_yaml_is_the_best_trials_scenario_and_runs_to_its_metrics(
     assert best.value == min(t.value for t in study.trials if t.value is not None)
     assert f"best trial {best.number}: objective " in table
     tuned = load_scenario(out / "best.yaml")
-    assert tuned.name == "case_III_tuned"
+    assert tuned.name == "t_best"  # the tune's name: no shipped scenario's (case_III_tuned)
     assert "TUNED (not the paper's gains) by study t" in tuned.description
     assert "10 per run that does not converge" in tuned.description
     expected = scenario_with("case_III", {"fuzzy.enabled": False, "t_end": T_END, **best.params})

@@ -19,13 +19,43 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from wmr_tracking.config import parse_yaml, yaml_cache
+from wmr_tracking.config import config_dir, parse_yaml, yaml_cache
 from wmr_tracking.overrides import metrics_row, scenario_source, scenario_with
 from wmr_tracking.progress import ProgressBar
 from wmr_tracking.scenario import check_output, count, positive_seconds
 from wmr_tracking.signals import stop_on_signals
 from wmr_tracking.sweep import engine, results, summary
 from wmr_tracking.sweep.spec import RunSpec, Sweep, expand, fingerprint, parse_sweep
+
+
+def resolve_sweep_file(name_or_path: Path) -> Path:
+    """A sweep file by path, or by name in ``config/sweeps`` (as ``tune`` finds its files)."""
+    if name_or_path.is_file():
+        return name_or_path
+    candidate = config_dir() / "sweeps" / f"{name_or_path.name.removesuffix('.yaml')}.yaml"
+    if candidate.is_file():
+        return candidate
+    known = sorted(p.stem for p in (config_dir() / "sweeps").glob("*.yaml"))
+    raise ValueError(f"no sweep file {str(name_or_path)!r}; known in config/sweeps: {known}")
+
+
+def compile_notice(chosen: str) -> None:
+    """One stderr line before numba compiles the batched loop (no cached machine code yet)."""
+    if chosen != "batched":
+        return
+    import os
+
+    kernel = Path(__file__).resolve().parent.parent / "batch" / "kernel.py"
+    places = [kernel.parent / "__pycache__"]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        places.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    if any(next(p.rglob("kernel.*.nbi"), None) for p in places if p.is_dir()):
+        return
+    print(
+        "sweep: compiling the batched loop (numba, once per install; about 15-40 s)...",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def load_sweep(path: Path) -> Sweep:
@@ -72,7 +102,7 @@ def metric_keys(base: dict[str, Any]) -> list[str]:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sweep", description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep", type=Path, help="sweep file (YAML)")
+    parser.add_argument("sweep", type=Path, help="sweep file (YAML), or a name in config/sweeps")
     parser.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="directory for the results"
     )
@@ -120,11 +150,13 @@ def main(argv: list[str] | None = None) -> int:
     csv_path = out / "results.csv"
     backend: engine.Backend | None = None
     try:
-        sweep = load_sweep(args.sweep)
+        sweep_file = resolve_sweep_file(args.sweep)
+        sweep = load_sweep(sweep_file)
         t_end = args.t_end if args.t_end is not None else sweep.t_end
-        base = base_scenario(sweep, args.sweep)
+        base = base_scenario(sweep, sweep_file)
         specs = expand(sweep, fingerprint(base, t_end))
         chosen = engine.resolve_engine(args.engine, build_all(base, specs))
+        compile_notice(chosen)
         check_output(out, "--out", directory=True)
         header = results.columns(sweep.keys, metric_keys(base))
         if csv_path.exists() and csv_path.stat().st_size > 0:

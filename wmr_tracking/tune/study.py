@@ -227,7 +227,8 @@ def _cell(value: Any) -> str:
 def best_scenario(spec: TuneSpec, trial: FrozenTrial, storage: str) -> dict[str, Any]:
     """The first scenario with the fixed keys and the best trial's parameters applied.
 
-    Named ``<scenario>_tuned``; its description says it is tuned, by which study and
+    Named ``<tune name>_best`` (not ``<scenario>_tuned``, a shipped scenario's name
+    form: case_III_tuned); its description says it is tuned, by which study and
     trial, for which objective. The seeds of the tune file are not applied (the
     scenario's own seed stays); its ``t_end`` is, if the tune file sets one.
     """
@@ -239,7 +240,7 @@ def best_scenario(spec: TuneSpec, trial: FrozenTrial, storage: str) -> dict[str,
         overrides["t_end"] = spec.t_end
     out = apply_overrides(data, overrides, source)
     changes = ", ".join(f"{k}={format_value(v)}" for k, v in trial.params.items())
-    out["name"] = f"{name}_tuned"
+    out["name"] = f"{spec.name}_best"
     out["description"] = (
         f"{name} TUNED (not the paper's gains) by study {spec.name} ({storage}), trial "
         f"{trial.number}: objective {format_value(trial.value)} = {spec.objective.describe()}, "
