@@ -21,8 +21,15 @@ from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import msgs
+from wmr_tracking.ros.node_config import ConfigRecord
 from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import ConfigError, ConfigParameters, help_requested, node_help
+from wmr_tracking.ros.params import (
+    ConfigError,
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
 from wmr_tracking.ros.qos import PLAN_QOS
 
 
@@ -45,10 +52,16 @@ class PlannerNode(Node):
             on_change=lambda _: self._publish(),
             check=lambda cfg: self._prepare(cfg, self._options.config),
         )
+        refuse_unknown_parameters(self)
         try:
             self._prepare(self._planner.config, self._options.config)
         except ValueError as err:
             raise ConfigError(f"planner: {err}") from err
+        self.config_record = ConfigRecord(
+            self,
+            scenario.name,
+            lambda: {"planner": self._planner.config, "planner_node": self._options.config},
+        )
         self._publish()
 
     def _prepare(self, cfg: PlannerConfig, opts: PlannerNodeOptions) -> None:

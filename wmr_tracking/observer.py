@@ -26,7 +26,7 @@ from functools import partial
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -39,7 +39,7 @@ from wmr_tracking.composition import Scenario
 from wmr_tracking.ros import cdr
 from wmr_tracking.ros.guard import Rejections, StampGate
 from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
-from wmr_tracking.ros.reference import PlanHolder
+from wmr_tracking.ros.reference import PlanHolder, subscribe_plan
 from wmr_tracking.ros.take import take_queued
 from wmr_tracking.series import RunTables, TrackingSeries
 
@@ -90,7 +90,7 @@ class Observer(Node):
         """The sim's newest report (``/wmr/sim_status``)."""
         self.recorder_ns = -1
         """bag_record's progress: it has every per-step message up to this sim time [ns]."""
-        self.create_subscription(Path, "plan", self.plan.on_plan, PLAN_QOS)
+        subscribe_plan(self, self.plan.on_plan)
         self.create_subscription(String, SIM_STATUS_TOPIC, self._on_sim_status, PLAN_QOS)
         self.create_subscription(Time, "/wmr/recorder_progress", self._on_recorder, PLAN_QOS)
         self._subs: dict[str, Subscription] = {}

@@ -11,6 +11,8 @@ run info:
   and, in the message stamped t_{k+1}, the efforts τ1, τ2 applied over [t_k, t_{k+1});
 - ``/cmd_vel`` (geometry_msgs/TwistStamped) gives (v_c, w_c) answering the state at t_k;
 - ``/plan`` (nav_msgs/Path, the last valid one) gives the reference, evaluated at t_k;
+  an untimed one (all stamps equal, as Nav2 publishes it) is replaced by the plan
+  fuzzy_node timed from it, ``/fuzzy_node/timed_plan`` (fcmac_node's without it);
 - ``/fcmac/fhat`` and ``/fcmac/E_hat`` (geometry_msgs/Vector3Stamped, published every few
   steps) are held from their stamps on (zeros if the bag has none).
 
@@ -21,6 +23,9 @@ stamps (sim time), so a state the sim re-published at start counts once.
 ``/wmr/run_info`` (std_msgs/String holding a JSON document, published latched by the
 launcher) names the scenario and carries its file, so that the bag alone says how to
 draw it; :func:`run_info_json` writes that document and :class:`RunInfo` reads it.
+``/wmr/node_config/<node>`` (the same, published latched by each node at start and on
+every parameter change) holds the configs the node runs (``wmr_tracking.node_record``);
+``RecordedRun.node_configs`` keeps each node's last one.
 """
 
 from __future__ import annotations
@@ -34,10 +39,12 @@ from typing import Any
 from rosbags.typesys import Stores, get_typestore
 
 from wmr_planner.reference import PublishedPlan, plan_from_poses
+from wmr_planner.untimed import is_untimed
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import TopicCount
 from wmr_tracking.bag.storage import BagReader, BagReadError
+from wmr_tracking.node_record import NODE_CONFIG_PREFIX, NodeConfig
 from wmr_tracking.series import RunTables, TrackingSeries
 
 RUN_INFO_TOPIC = "/wmr/run_info"
@@ -46,6 +53,7 @@ RUN_INFO_TOPIC = "/wmr/run_info"
 RUN_INFO_KIND = "wmr_tracking/run_info"
 RUN_INFO_VERSION = 1
 
+
 ODOM = "/odom"
 JOINTS = "/joint_states"
 CMD = "/cmd_vel"
@@ -53,10 +61,13 @@ PLAN = "/plan"
 FHAT = "/fcmac/fhat"
 E_HAT = "/fcmac/E_hat"
 
+TIMED_PLANS = ("/fuzzy_node/timed_plan", "/fcmac_node/timed_plan")
+"""Where the nodes publish an untimed plan as they timed it, in order of preference."""
+
 REQUIRED_TOPICS = (ODOM, JOINTS, CMD, PLAN)
 """Topics a bag must hold to give a series."""
 
-SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC, SIM_STATUS_TOPIC)
+SERIES_TOPICS = (*REQUIRED_TOPICS, FHAT, E_HAT, RUN_INFO_TOPIC, SIM_STATUS_TOPIC, *TIMED_PLANS)
 """Every topic this module reads."""
 
 _TYPES = {
@@ -68,6 +79,7 @@ _TYPES = {
     E_HAT: "geometry_msgs/msg/Vector3Stamped",
     RUN_INFO_TOPIC: "std_msgs/msg/String",
     SIM_STATUS_TOPIC: "std_msgs/msg/String",
+    **dict.fromkeys(TIMED_PLANS, "nav_msgs/msg/Path"),
 }
 
 _TABLES = {ODOM: "odom", JOINTS: "joints", CMD: "cmd", FHAT: "fhat", E_HAT: "E"}
@@ -183,7 +195,8 @@ def plan_from_path(msg: Any) -> PublishedPlan:
 class RecordedRun(RunTables):
     """What a bag holds of a run: the run's tables (see ``RunTables``) and about the bag.
 
-    ``plan`` is the last valid plan (``reference`` is rebuilt from it); ``info`` the run
+    ``plan`` is the last valid plan (``reference`` is rebuilt from it; an untimed one
+    as the node timed it); ``untimed_plans`` counts the untimed ones; ``info`` the run
     info (None if the bag has none); ``sim_status`` the sim's last report (None if
     none); ``skipped`` counts the messages left out per topic
     (non-finite or incomplete); ``counts`` the messages per topic read, from the index.
@@ -191,6 +204,8 @@ class RecordedRun(RunTables):
 
     path: Path = Path()
     plan: PublishedPlan | None = None
+    untimed_plans: int = 0
+    node_configs: dict[str, NodeConfig] = field(default_factory=dict)
     info: RunInfo | None = None
     sim_status: SimStatus | None = None
     skipped: dict[str, int] = field(default_factory=dict)
@@ -218,15 +233,22 @@ class RecordedRun(RunTables):
         try:
             return super().series(name, a, b)
         except ValueError as err:
-            raise RunBagError(f"bag {self.path}: {err}") from None
+            why = ""
+            if self.reference is None and self.untimed_plans:
+                why = (
+                    f" (its {self.untimed_plans} /plan message(s) are untimed, and it holds "
+                    f"no {' or '.join(TIMED_PLANS)}: record those topics too)"
+                )
+            raise RunBagError(f"bag {self.path}: {err}{why}") from None
 
 
 class _Decoder:
     """Fills a RecordedRun from raw messages."""
 
-    def __init__(self, run: RecordedRun) -> None:
+    def __init__(self, run: RecordedRun, timed_plan: str | None = None) -> None:
         self.run = run
         self.store = get_typestore(Stores.ROS2_JAZZY)
+        self.timed_plan = timed_plan  # the node's timed plan this bag is read with
 
     def skip(self, topic: str) -> None:
         self.run.skipped[topic] = self.run.skipped.get(topic, 0) + 1
@@ -238,14 +260,35 @@ class _Decoder:
             if not run.add(table, data):
                 self.skip(topic)
             return
+        if topic.startswith(NODE_CONFIG_PREFIX):
+            text: Any = self.store.deserialize_cdr(data, "std_msgs/msg/String")
+            try:
+                run.node_configs[topic.removeprefix(NODE_CONFIG_PREFIX)] = NodeConfig.from_json(
+                    text.data
+                )
+            except ValueError as exc:
+                raise RunBagError(f"bag {run.path}: bad {topic}: {exc}") from None
+            return
         msg: Any = self.store.deserialize_cdr(data, _TYPES[topic])
         if topic == PLAN:
+            try:
+                plan = plan_from_poses(msg.poses, untimed=True)
+                if is_untimed(plan.t_ns):
+                    run.untimed_plans += 1  # the node's timed plan follows it
+                    return
+                run.reference = plan.reference()
+                run.plan = plan
+            except ValueError:
+                self.skip(topic)  # the nodes keep the previous plan too
+        elif topic in TIMED_PLANS:
+            if topic != self.timed_plan:
+                return
             try:
                 plan = plan_from_path(msg)
                 run.reference = plan.reference()
                 run.plan = plan
             except ValueError:
-                self.skip(topic)  # the nodes keep the previous plan too
+                self.skip(topic)
         elif topic == SIM_STATUS_TOPIC:
             try:
                 run.sim_status = SimStatus.from_json(msg.data)
@@ -274,14 +317,16 @@ def read_run(path: str | os.PathLike[str]) -> RecordedRun:
                 f"(its topics: {have})"
             )
         wanted = [t for t in SERIES_TOPICS if t in reader.topics]
+        wanted += [t for t in reader.topics if t.startswith(NODE_CONFIG_PREFIX)]
         for topic in wanted:
-            if reader.topics[topic].type != _TYPES[topic]:
+            expected = _TYPES.get(topic, "std_msgs/msg/String")
+            if reader.topics[topic].type != expected:
                 raise RunBagError(
-                    f"bag {run.path}: {topic} is {reader.topics[topic].type}, "
-                    f"expected {_TYPES[topic]}"
+                    f"bag {run.path}: {topic} is {reader.topics[topic].type}, expected {expected}"
                 )
             run.counts[topic] = reader.topics[topic].message_count
-        decoder = _Decoder(run)
+        timed = next((t for t in TIMED_PLANS if t in reader.topics), None)
+        decoder = _Decoder(run, timed)
         for message in reader.messages(wanted):
             try:
                 decoder.add(message.topic, message.data)
