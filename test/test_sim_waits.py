@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from test.test_nodes import JOINTS, MS, WARN, Harness, params
+from test.test_nodes import JOINTS, MS, WARN, FcmacRig, Harness, params, torque_of
 from wmr_sim.node import RECORDER_PROGRESS_TOPIC, SimNode
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.ros import msgs
@@ -93,3 +93,21 @@ def test_a_state_is_held_while_the_recorder_is_behind(harness: Harness) -> None:
     progress.publish(Time(sec=99, nanosec=0))
     harness.spin_for(0.2)
     assert sim.recorder_ns == 0
+
+
+def test_fcmac_stays_quiet_while_a_lockstep_sim_stands_still(harness: Harness) -> None:
+    """A lockstep sim's pause (a recorder hold, t_end) is not stale odometry: no zero torque."""
+    rig = FcmacRig(harness, odom_timeout=0.1)
+    status = harness.publisher(String, SIM_STATUS_TOPIC, PLAN_QOS)
+    harness.matched(status)
+    status.publish(String(data=SimStatus(0, 0, MS, 20.0, False, "lockstep").to_json()))
+    harness.spin_until(lambda: rig.node.sim_status is not None, "the sim's status")
+    rig.send(0)
+    n = len(rig.tau)
+    harness.spin_for(0.5)  # five odom timeouts without odometry
+    assert len(rig.tau) == n and not rig.node.stalled
+    assert not [m for m in harness.log_lines("fcmac_node", WARN) if "odometry stale" in m]
+    # a realtime sim's pause is stale odometry: zero torque, as without a status
+    status.publish(String(data=SimStatus(MS, 1, MS, 20.0, False, "realtime").to_json()))
+    harness.spin_until(lambda: len(rig.tau) > n, "the watchdog's zero torque", timeout=3.0)
+    assert torque_of(rig.tau[-1]) == (0.0, 0.0)

@@ -23,8 +23,10 @@ grid, or more than ``STAMP_WINDOW_S`` ahead of the last answered state) is rejec
 counted in ``rejected_messages`` by topic, logged (throttled), and it answers nothing (the
 state it claims is answered when its valid messages come; a lockstep sim waits for them).
 Faults: a non-finite torque from the controller → zero torque for that step; no odometry
-for ``odom_timeout`` s of wall time → zero torque, with one warning per stall (and an
-info line when odometry comes back);
+for ``odom_timeout`` s of wall time → zero torque on ``wheel_torques``, with one warning
+per stall (and an info line when odometry comes back), unless the sim said
+(``/wmr/sim_status``) that it runs in lockstep, where time stands still between states
+(waiting for a recorder, or stopped at ``t_end``), or that it reached its end;
 no plan yet → no answer (the sim waits at start).
 """
 
@@ -44,13 +46,14 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from wmr_common.convert import unwrap_towards
 from wmr_fcmac.baselines import dynamic_controller, state_weight_norms
 from wmr_fcmac.controller import FcmacConfig, Observation, PlanPoint, StepInfo
 from wmr_fcmac.options import FcmacNodeOptions
 from wmr_sim.dynamics import RobotModel
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.nodes import node_options
 from wmr_tracking.ros import cdr, msgs
 from wmr_tracking.ros.guard import Rejections, StampGate
@@ -62,7 +65,7 @@ from wmr_tracking.ros.params import (
     node_help,
     refuse_unknown_parameters,
 )
-from wmr_tracking.ros.qos import STATE_QOS
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
 
 # The inputs keep only the newest message: in lockstep one state is in flight, so a queue
@@ -126,6 +129,8 @@ class FcmacNode(Node):
         self.pub_e_phi = self.create_publisher(Vector3Stamped, "fcmac/error_phi", STATE_QOS)
         self.pub_e_theta = self.create_publisher(Vector3Stamped, "fcmac/error_theta", STATE_QOS)
         self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
+        self.sim_status: SimStatus | None = None
+        self.create_subscription(String, SIM_STATUS_TOPIC, self._on_sim_status, PLAN_QOS)
         # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS, raw=True)
         self.create_subscription(JointState, "joint_states", self._on_joints, INPUT_QOS, raw=True)
@@ -274,9 +279,22 @@ class FcmacNode(Node):
             cdr.stamped_torques(ns, (opts.left_joint, opts.right_joint), *tau)
         )
 
+    def _on_sim_status(self, msg: String) -> None:
+        try:
+            self.sim_status = SimStatus.from_json(msg.data)
+        except ValueError as err:
+            self.rejections.reject(SIM_STATUS_TOPIC, str(err))
+
+    def _sim_waits(self) -> bool:
+        """Whether the sim said that a pause in odometry is its own (lockstep, or ended)."""
+        status = self.sim_status
+        return status is not None and (status.mode == "lockstep" or status.finished)
+
     def _watchdog(self) -> None:
         # Stale means no new odometry since the last answer; while an odometry message
         # waits for its cmd_vel or joint_states, the delay is ours, not the sim's.
+        if self._sim_waits():
+            return
         waiting_for_odom = not self._odom
         stale = time.monotonic() - self._odom_wall
         if self._active and waiting_for_odom and stale > self._options.config.odom_timeout:
