@@ -25,13 +25,15 @@ from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from test.rosgraph import fresh_domain, ros_process
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.bag.storage import BagReader
 from wmr_tracking.launcher import resolve_executable
 from wmr_tracking.observer import OBSERVER_DEPTH, Observer
 from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import STATE_QOS
+from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 
 STEPS = 3000
 PERIOD_NS = 5_000_000
@@ -154,3 +156,44 @@ def test_recorder_stopped_during_a_burst_loses_nothing(
         sim.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
     with BagReader(bag) as reader:
         assert reader.topics["/odom"].message_count == STEPS + 1
+
+
+@pytest.mark.graph
+def test_a_recorder_that_lost_messages_says_so(
+    context: Context, domain: int, tmp_path: Path
+) -> None:
+    """Stopped during a burst beyond what its reader holds (a player too fast, no flow
+    control): the recorder counts the states it lacks against the sim's report, exit 1."""
+    steps = 7000
+    bag = tmp_path / "bag"
+    topics = ["/odom", SIM_STATUS_TOPIC]
+    record = [sys.executable, str(resolve_executable("bag_record")), *topics, "-o", str(bag)]
+    sim: Node = rclpy.create_node("burst_sim", context=context)
+    try:
+        pub = sim.create_publisher(Odometry, "odom", STATE_QOS)
+        status = sim.create_publisher(String, SIM_STATUS_TOPIC, PLAN_QOS)
+        with ros_process(record, domain) as recorder:
+            deadline = time.monotonic() + 60.0
+            while pub.get_subscription_count() < 1 or status.get_subscription_count() < 1:
+                assert time.monotonic() < deadline, recorder.output()
+                time.sleep(0.02)
+            time.sleep(0.5)  # let the match settle on both sides
+            report = SimStatus(steps * PERIOD_NS, steps, PERIOD_NS, 0.0, True, "lockstep")
+            status.publish(String(data=report.to_json()))
+            recorder.signal(signal.SIGSTOP)
+            try:
+                for k in range(steps + 1):
+                    pub.publish(state(k))
+                time.sleep(1.0)
+            finally:
+                recorder.signal(signal.SIGCONT)
+            time.sleep(2.0)  # it takes what its reader holds
+            recorder.signal(signal.SIGINT)
+            assert recorder.wait(60.0) == 1, recorder.output()
+            output = recorder.output()
+    finally:
+        sim.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
+    with BagReader(bag) as reader:
+        kept = reader.topics["/odom"].message_count
+    assert 0 < kept < steps + 1
+    assert f"bag_record: bag incomplete: /odom {kept:,} of {steps + 1:,} stamps" in output, output
