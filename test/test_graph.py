@@ -160,7 +160,8 @@ def test_graph_introspection(probe: Probe, tmp_path: Path) -> None:
         procs = [stack.enter_context(ros_process(c, probe.domain)) for c in commands]
 
         expected_subscribers = {
-            "/plan": ["fcmac_node", "fuzzy_node"],
+            # two subscriptions each: transient_local and volatile (Nav2's planner_server)
+            "/plan": ["fcmac_node", "fcmac_node", "fuzzy_node", "fuzzy_node"],
             "/odom": ["fcmac_node", "fuzzy_node"],
             "/joint_states": ["fcmac_node"],
             "/cmd_vel": ["fcmac_node"],
