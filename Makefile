@@ -13,7 +13,7 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 # compete for the 2 cores with the nodes.
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: venv install test lint demo bench lock clean
+.PHONY: venv install test check lint demo bench lock clean
 
 $(STAMP): requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ lint: $(STAMP)
 
 test: install lint
 	$(BIN)/python -m pytest
+
+# The fast lane for everyday work: lint and every test that starts no ROS process and
+# is not marked slow, on both cores.
+check: install lint
+	$(BIN)/python -m pytest -m "not graph and not slow" -n 2 --durations=10
 
 # fig9_a at 100 Hz (fig9_a_100hz) on the four-process graph, recorded; figures and metrics
 # from the bag.

@@ -177,10 +177,11 @@ def _report_completeness(prog: str, recorder: Any) -> int:
     """Say whether the per-step topics hold every step; 1 if some are missing."""
     from wmr_tracking.bag import completeness
 
-    found = recorder.completeness()
-    if found is None:
+    checked = recorder.completeness()
+    if checked is None:
         return 0
-    text = completeness.describe(found)
+    found, note = checked
+    text = completeness.describe(found) + (f" ({note})" if note else "")
     if recorder.unparsable:
         text += f" ({recorder.unparsable} per-step messages had no readable stamp)"
     print(f"{prog}: {text}", file=sys.stderr, flush=True)

@@ -284,27 +284,34 @@ class BagRecorder(Node):
             self._progress_sent = ns
             self._progress_pub.publish(Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
 
-    def completeness(self) -> list[TopicCount] | None:
-        """Counts of the per-step topics against the run's grid; None without a grid.
+    def completeness(self) -> tuple[list[TopicCount], str] | None:
+        """(counts of the per-step topics against the run's grid, a note); None without one.
 
-        The grid is the sim's (its status, once it reached its end), else the launcher's
-        run info; without either, the period is the stamps' own and the end is the newest
-        stamp, so only gaps are found, not a cut end.
+        Once the sim reported its end (``/wmr/sim_status``), every state up to it must be
+        in the bag: a cut tail is a loss. Before that (a recording stopped first), only the
+        states up to the newest that every topic reached are counted, so gaps are found
+        but an early stop is not taken for a loss; the note then says where it stopped.
+        The period is the sim's, else the launcher's (``/wmr/run_info``), else the stamps'
+        own.
         """
         topics = [t for t in STEP_TOPICS if t in self._subscriptions_by_topic]
-        if not topics:
+        if not topics or any(t not in self._newest for t in topics):
             return None
         status, info = self.sim_status, self.run_info
         if status is not None and status.finished:
-            period, end = status.period_ns, status.t_ns
+            found = completeness.counts(self.stamps, status.period_ns, status.t_ns, topics)
+            return found, ""
+        if status is not None:
+            period: int | None = status.period_ns
         elif info is not None:
-            period, end = info.period_ns, round(info.t_end_s * 1e9)
+            period = info.period_ns
         else:
-            inferred = completeness.infer_period(self.stamps.get(topics[0], set()))
-            if inferred is None:
-                return None
-            period, end = inferred, max(self._newest.values(), default=0)
-        return completeness.counts(self.stamps, period, end, topics)
+            period = completeness.infer_period(self.stamps[topics[0]])
+        if period is None:
+            return None
+        end = min(self._newest[t] for t in topics) // period * period
+        note = f"recording stopped at t = {end / 1e9:g} s, before the sim reported its end"
+        return completeness.counts(self.stamps, period, end, topics), note
 
     def stop_discovery(self) -> None:
         """Stop polling the graph (before draining)."""

@@ -28,6 +28,7 @@ from wmr_planner.reference import PublishedPlan, Reference, RefPoint
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.untimed import is_untimed, time_untimed
 from wmr_tracking.ros import msgs
+from wmr_tracking.ros.guard import Rejections
 from wmr_tracking.ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS, TIMED_PLAN_TOPIC
 
 TWIN_WINDOW_S = 5.0
@@ -56,6 +57,8 @@ class PlanSubscriptions:
         }
         self.taken = 0
         self.twins = 0
+        self.rejections = Rejections(self._logger)
+        """Plan messages whose bytes are no Path (counted, logged throttled)."""
         quiet = SubscriptionEventCallbacks(incompatible_qos=self._incompatible)
         node.create_subscription(
             Path, topic, self._on_latched, PLAN_QOS, raw=True, event_callbacks=quiet
@@ -85,9 +88,14 @@ class PlanSubscriptions:
                 del pending[i]
                 self.twins += 1
                 return
+        try:
+            msg = deserialize_message(data, Path)
+        except Exception as err:  # rclpy raises its own error types for bytes that are no Path
+            self.rejections.reject("plan", f"not a nav_msgs/Path ({str(err).split(',')[0]})")
+            return
         self._unpaired[mine].append((data, now))
         self.taken += 1
-        self._callback(deserialize_message(data, Path))
+        self._callback(msg)
 
 
 def subscribe_plan(
