@@ -33,11 +33,11 @@ class TopicCount:
         return self.want - self.have
 
 
-def grid_count(stamps: Collection[int], period_ns: int, end_ns: int) -> int:
-    """How many distinct stamps of ``stamps`` lie on the grid k·period, 0 <= k·period <= end."""
+def grid_count(stamps: Collection[int], period_ns: int, end_ns: int, start_ns: int = 0) -> int:
+    """How many distinct stamps of ``stamps`` lie on the grid k·period in [start, end]."""
     if period_ns <= 0:
         raise ValueError(f"period_ns must be > 0, got {period_ns}")
-    return sum(1 for ns in set(stamps) if 0 <= ns <= end_ns and ns % period_ns == 0)
+    return sum(1 for ns in set(stamps) if start_ns <= ns <= end_ns and ns % period_ns == 0)
 
 
 def counts(
@@ -45,11 +45,15 @@ def counts(
     period_ns: int,
     end_ns: int,
     topics: Collection[str] = STEP_TOPICS,
+    start_ns: int = 0,
 ) -> list[TopicCount]:
-    """One count per topic of ``topics`` (a topic absent from the mapping has none)."""
-    want = end_ns // period_ns + 1
+    """One count per topic of ``topics`` (a topic absent from the mapping has none).
+
+    The states t_start … t_end (``start_ns`` on the grid) are wanted.
+    """
+    want = (end_ns - start_ns) // period_ns + 1
     return [
-        TopicCount(t, grid_count(stamps_by_topic.get(t, ()), period_ns, end_ns), want)
+        TopicCount(t, grid_count(stamps_by_topic.get(t, ()), period_ns, end_ns, start_ns), want)
         for t in topics
     ]
 

@@ -287,10 +287,11 @@ class BagRecorder(Node):
     def completeness(self) -> tuple[list[TopicCount], str] | None:
         """(counts of the per-step topics against the run's grid, a note); None without one.
 
-        Once the sim reported its end (``/wmr/sim_status``), every state up to it must be
-        in the bag: a cut tail is a loss. Before that (a recording stopped first), only the
-        states up to the newest that every topic reached are counted, so gaps are found
-        but an early stop is not taken for a loss; the note then says where it stopped.
+        Once the sim reported its end (``/wmr/sim_status``), every state t_0 … t_end must be
+        in the bag: a cut tail is a loss. Before that (a recording stopped first, or
+        started late), only the states between the oldest and the newest that every topic
+        reached are counted, so gaps are found but an early stop or a late start is not
+        taken for a loss; the note then says which span was recorded.
         The period is the sim's, else the launcher's (``/wmr/run_info``), else the stamps'
         own.
         """
@@ -310,8 +311,9 @@ class BagRecorder(Node):
         if period is None:
             return None
         end = min(self._newest[t] for t in topics) // period * period
-        note = f"recording stopped at t = {end / 1e9:g} s, before the sim reported its end"
-        return completeness.counts(self.stamps, period, end, topics), note
+        start = -(-max(min(self.stamps[t]) for t in topics) // period) * period
+        note = f"recorded t = {start / 1e9:g} … {end / 1e9:g} s, before the sim reported its end"
+        return completeness.counts(self.stamps, period, end, topics, start), note
 
     def stop_discovery(self) -> None:
         """Stop polling the graph (before draining)."""
