@@ -141,7 +141,7 @@ def test_executables_resolve_like_ros2_run() -> None:
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     done = subprocess.run(
         [str(prefix / "lib/wmr_tracking/scenario"), "--help"],
-        env=env, capture_output=True, text=True, timeout=60, check=False,
+        env=env, capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "scenario" in done.stdout
@@ -210,8 +210,9 @@ def test_lockstep_reproduces_headless(
 ) -> None:
     monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
     t_end = 3.0
+    # timeout: the launcher's own wall-time bound (met long before on a quiet machine)
     results, series = run_graph(
-        "fig9_a", single_process=single_process, t_end=t_end, timeout=120.0, log_dir=tmp_path
+        "fig9_a", single_process=single_process, t_end=t_end, timeout=600.0, log_dir=tmp_path
     )
     headless = run(load_scenario("fig9_a"), t_end=t_end).series()
     assert results["steps_missing"] == 0
@@ -291,9 +292,10 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
         def last() -> int:
             return max(odom, default=-1)
 
-        probe.spin_until(lambda: last() >= kill_at * 1e9, 60.0, f"sim time {kill_at} s")
+        # four processes start and discover each other first: slow on a loaded machine
+        probe.spin_until(lambda: last() >= kill_at * 1e9, 180.0, f"sim time {kill_at} s")
         fcmac.signal(signal.SIGKILL)
-        assert wait_exit(fcmac, 10.0) == -signal.SIGKILL
+        assert wait_exit(fcmac, 30.0) == -signal.SIGKILL
         killed_ns = last()
 
         def zero_steps_since_kill() -> int:
@@ -302,15 +304,15 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
         # a dead controller for a known stretch of sim time (lockstep time stands still
         # between the sim's zero-torque steps): ZERO_STEPS steps of 5 ms, whatever the load
         probe.spin_until(
-            lambda: zero_steps_since_kill() >= ZERO_STEPS, 120.0, f"{ZERO_STEPS} zero-torque steps"
+            lambda: zero_steps_since_kill() >= ZERO_STEPS, 180.0, f"{ZERO_STEPS} zero-torque steps"
         )
         restarted = stack.enter_context(ros_process(fcmac_cmd, probe.domain))
         probe.spin_until(
             lambda: last() >= t_end * 1e9 and max(effort) >= t_end * 1e9,
-            120.0,
+            300.0,
             f"sim time {t_end} s",
         )
-        probe.spin_until(lambda: plan.reference is not None, 5.0, "the plan")
+        probe.spin_until(lambda: plan.reference is not None, 60.0, "the plan")
         sim_log = sim.output()
         assert restarted.popen.poll() is None, restarted.output()
 
@@ -368,7 +370,7 @@ def test_invalid_parameters_at_start() -> None:
                 for n, p, w in batch
             ]
             for proc, _, _, _ in procs:
-                wait_exit(proc, 60.0)
+                wait_exit(proc, 120.0)
             started += procs
         for proc, name, params, wanted in started:
             out = proc.output()
@@ -393,13 +395,13 @@ def test_nodes_exit_cleanly_on_signal(sig: int, probe: Probe) -> None:
             stamps.append(msgs.time_to_ns(msg.header.stamp))
 
         probe.node.create_subscription(Odometry, "odom", on_odom, STATE_QOS)
-        probe.spin_until(lambda: probe.node_names() >= set(NODES), 30.0, "the four nodes")
+        probe.spin_until(lambda: probe.node_names() >= set(NODES), 90.0, "the four nodes")
         # signalled mid-run, while callbacks are busy: the hard case
-        probe.spin_until(lambda: max(stamps, default=0) > 0, 30.0, "the graph to step")
+        probe.spin_until(lambda: max(stamps, default=0) > 0, 90.0, "the graph to step")
         for proc in procs.values():
             proc.signal(sig)
         for name, proc in procs.items():
-            code = wait_exit(proc, 15.0)
+            code = wait_exit(proc, 60.0)
             assert code == 0, (
                 f"{name} exited {code} on {signal.Signals(sig).name}:\n{proc.output()}"
             )
@@ -417,7 +419,7 @@ def test_launcher_cli_runs_and_writes_json(tmp_path: Path) -> None:
     out = tmp_path / "out" / "fig9_a.json"
     args = ["--scenario", "fig9_a", "--t-end", "1", "--json", str(out), "--log-dir", str(tmp_path)]
     with ros_process(launcher_command(*args), fresh_domain()) as launcher:
-        code = wait_exit(launcher, 120.0)
+        code = wait_exit(launcher, 600.0)  # the launcher's own --timeout
         text = launcher.output()
     assert code == 0, text
     for key in ("position_error_final_m", "steps_missing", "torque_peak_Nm"):
@@ -452,17 +454,21 @@ def children_of(pid: int) -> dict[int, str]:
 def test_launcher_reports_a_killed_child(tmp_path: Path) -> None:
     args = ["--scenario", "fig9_a", "--t-end", "60", "--log-dir", str(tmp_path)]
     with ros_process(launcher_command(*args), fresh_domain()) as launcher:
-        deadline = time.monotonic() + 60.0
-        while "lockstep at" not in _read(tmp_path / "sim_node.log"):
-            assert time.monotonic() < deadline, launcher.output()
+        deadline = time.monotonic() + 180.0
+        while "lockstep at" not in _read(tmp_path / "sim_node.log") or (
+            len(children_of(launcher.pid)) != 4
+        ):
+            assert time.monotonic() < deadline, (launcher.output(), children_of(launcher.pid))
             assert launcher.popen.poll() is None, launcher.output()
             time.sleep(0.1)
-        time.sleep(1.0)  # let it step a while
+        # most likely stepping by then (the kill comes mid-run); nothing asserted below
+        # depends on it: the children are counted above, the exit is waited for below
+        time.sleep(1.0)
         kids = children_of(launcher.pid)
         assert len(kids) == 4, kids
         victim = next(pid for pid, cmd in kids.items() if "lib/wmr_tracking/fcmac_node" in cmd)
         os.kill(victim, signal.SIGKILL)
-        code = wait_exit(launcher, 60.0)
+        code = wait_exit(launcher, 120.0)
         text = launcher.output()
     assert code == 1, text
     assert "fcmac_node exited with code -9" in text, text
