@@ -182,15 +182,15 @@ def record_session(probe: Probe, bag: Path, storage: str, sig: int, n: int = 40)
     with ros_process(
         python_module("wmr_tracking.bag.cli", *args), probe.domain, env=CHILD_ENV
     ) as rec:
-        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 15, "the recorder")
+        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 60, "the recorder")
         for i in range(n):
             chat_pub.publish(String(data=f"hello {i}"))
             cmd_pub.publish(twist(i))
             time.sleep(0.002)
         # Every message is in the recorder's reader before the signal: the count is exact.
-        assert all(p.wait_for_all_acked(Duration(seconds=5)) for p in pubs)
+        assert all(p.wait_for_all_acked(Duration(seconds=30)) for p in pubs)
         rec.signal(sig)
-        code = rec.wait(timeout=10)
+        code = rec.wait(timeout=60)
         output = rec.output()
     hashes = {
         t: str(node.get_publishers_info_by_topic(t)[0].topic_type_hash)
@@ -296,16 +296,18 @@ def test_topic_appearing_later_is_recorded(probe: Probe, tmp_path: Path) -> None
     with ros_process(
         python_module("wmr_tracking.bag.cli", *args), probe.domain, env=CHILD_ENV
     ) as rec:
-        wait_for(lambda: "bag_recorder" in probe.node.get_node_names(), 15, "the recorder node")
-        time.sleep(0.6)  # it has polled the graph at least once without /late
+        wait_for(lambda: "bag_recorder" in probe.node.get_node_names(), 60, "the recorder node")
+        # it has polled the graph at least once without /late: it records what it found
+        # then (-a: /rosout, /parameter_events)
+        assert rec.wait_for_output("recording /", 60), rec.output()
         assert "/late" not in dict(probe.node.get_topic_names_and_types())
         pub = probe.node.create_publisher(String, "late", 10)
-        wait_for(lambda: pub.get_subscription_count() > 0, 10, "the recorder to find /late")
+        wait_for(lambda: pub.get_subscription_count() > 0, 60, "the recorder to find /late")
         for i in range(10):
             pub.publish(String(data=f"late {i}"))
-        assert pub.wait_for_all_acked(Duration(seconds=5))
+        assert pub.wait_for_all_acked(Duration(seconds=30))
         rec.signal(signal.SIGINT)
-        assert rec.wait(timeout=10) == 0
+        assert rec.wait(timeout=60) == 0
         assert "recording /late [std_msgs/msg/String]" in rec.output()
     with BagReader(bag) as r:
         assert r.topics["/late"].message_count == 10
@@ -331,7 +333,13 @@ def timing_bag(path: Path) -> np.ndarray:
     return stamps
 
 
-def play(probe: Probe, *args: str, timeout: float = 15) -> str:
+# Until this test's subscriber has matched (it returns as soon as it has), then 1 s more:
+# the player only sees its side of the match; the subscriber's side may come later on a
+# loaded machine, and a message sent before it is lost to a volatile subscriber.
+WAIT_FOR_SUBSCRIBERS = ("--wait-for-subscribers", "60", "-d", "1.0")
+
+
+def play(probe: Probe, *args: str, timeout: float = 120) -> str:
     cmd = python_module("wmr_tracking.bag.cli", "play", *args)
     with ros_process(cmd, probe.domain, env=CHILD_ENV) as player:
         code = player.wait(timeout=timeout)
@@ -349,12 +357,9 @@ def test_replay_keeps_the_recorded_timing(probe: Probe, tmp_path: Path, rate: fl
         str(tmp_path / "bag"),
         "--rate",
         str(rate),
-        "--wait-for-subscribers",
-        "5",
-        "-d",
-        "0.3",
+        *WAIT_FOR_SUBSCRIBERS,
     )
-    wait_for(lambda: len(got) == len(stamps), 2, "every message")
+    wait_for(lambda: len(got) == len(stamps), 30, "every message")
     assert [m.data for _, m in got] == [str(i) for i in range(len(stamps))]
     recv = np.array([t for t, _ in got], dtype=np.int64)
     expected = (stamps - stamps[0]) / rate
@@ -386,17 +391,14 @@ def test_clock_follows_the_bag_time(probe: Probe, tmp_path: Path) -> None:
         "50",
         "--rate",
         "2",
-        "--wait-for-subscribers",
-        "5",
-        "-d",
-        "0.3",
+        *WAIT_FOR_SUBSCRIBERS,
     )
     wait_for(
         lambda: (
             len(clocks) > 0
             and clocks[-1][1].clock.sec * 10**9 + clocks[-1][1].clock.nanosec == stamps[-1]
         ),
-        2,
+        30,
         "the last /clock",
     )
     recv = np.array([t for t, _ in clocks], dtype=np.float64) / 1e9
@@ -428,13 +430,10 @@ def test_topics_selects(probe: Probe, tmp_path: Path) -> None:
         "--topics",
         "a",
         "/nope",
-        "--wait-for-subscribers",
-        "5",
-        "-d",
-        "0.3",
+        *WAIT_FOR_SUBSCRIBERS,
     )
-    wait_for(lambda: len(got_a) == 5, 2, "/a")
-    time.sleep(0.2)
+    wait_for(lambda: len(got_a) == 5, 30, "/a")
+    time.sleep(0.2)  # a window for what must not come: nothing more on /a, nothing on /b
     assert [m.data for _, m in got_a] == [f"a{i}" for i in range(5)]
     assert got_b == []
     assert "not playing /nope: it is not in bag" in out
@@ -451,15 +450,12 @@ def test_loop_repeats(probe: Probe, tmp_path: Path) -> None:
         "--loop",
         "--topics",
         "/a",
-        "--wait-for-subscribers",
-        "5",
-        "-d",
-        "0.3",
+        *WAIT_FOR_SUBSCRIBERS,
     )
     with ros_process(cmd, probe.domain, env=CHILD_ENV) as player:
-        wait_for(lambda: len(got) >= 15, 10, "three passes")
+        wait_for(lambda: len(got) >= 15, 120, "three passes")
         player.signal(signal.SIGINT)
-        assert player.wait(timeout=5) == 0
+        assert player.wait(timeout=60) == 0
     data = [m.data for _, m in got]
     assert data[:15] == [f"a{i}" for i in range(5)] * 3
 
@@ -527,9 +523,10 @@ def test_replay_offers_the_recorded_qos(probe: Probe, tmp_path: Path) -> None:
             offered_qos=[q.DEFAULT_QOS._replace(history=QosHistory.UNKNOWN, depth=0)],
         )
         w.write("/plan", serialize_message(plan()), T0)
-        for i in range(100):  # 10 s: the player is stopped long before its end
+        for i in range(600):  # 60 s: the player is stopped long before its end
             w.write("/tick", serialize_message(String(data=str(i))), T0 + 100_000_000 * (i + 1))
     cmd = python_module("wmr_tracking.bag.cli", "play", str(tmp_path / "bag"))
+    ticks = probe.collect(String, "tick")
     with ros_process(cmd, probe.domain, env=CHILD_ENV) as player:
         node = probe.node
         wait_for(
@@ -537,7 +534,7 @@ def test_replay_offers_the_recorded_qos(probe: Probe, tmp_path: Path) -> None:
                 bool(node.get_publishers_info_by_topic("/plan"))
                 and bool(node.get_publishers_info_by_topic("/tick"))
             ),
-            15,
+            60,
             "the player's publishers",
         )
         (plan_info,) = node.get_publishers_info_by_topic("/plan")
@@ -545,12 +542,14 @@ def test_replay_offers_the_recorded_qos(probe: Probe, tmp_path: Path) -> None:
         assert plan_info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         assert plan_info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
         assert tick_info.qos_profile.durability == DurabilityPolicy.VOLATILE
-        time.sleep(0.5)  # the plan went out at the start, before this subscriber exists
+        # the plan went out first (the bag's first message), before the subscriber below
+        # exists: a /tick heard proves it
+        wait_for(lambda: len(ticks) > 0, 60, "a /tick after the plan")
         plans = probe.collect(PathMsg, "plan", LATCHED_QOS)
-        wait_for(lambda: len(plans) == 1, 5, "the latched plan")
+        wait_for(lambda: len(plans) == 1, 30, "the latched plan")
         assert plans[0][1].poses[2].pose.position.y == -0.5
         player.signal(signal.SIGINT)
-        assert player.wait(timeout=5) == 0
+        assert player.wait(timeout=60) == 0
 
 
 # --- errors ----------------------------------------------------------------------------
@@ -692,7 +691,7 @@ def test_launchers_run(tmp_path: Path) -> None:
         assert script.stat().st_mode & 0o111
         env = {**os.environ, **CHILD_ENV}
         done = subprocess.run(
-            [str(script), "--help"], capture_output=True, text=True, timeout=30, env=env
+            [str(script), "--help"], capture_output=True, text=True, timeout=120, env=env
         )
         assert done.returncode == 0, done.stderr
         assert done.stdout.startswith(usage)
@@ -729,14 +728,14 @@ def test_full_disk_stops_with_one_line_and_spares_the_old_bag(
     with ros_process(
         python_module("wmr_tracking.bag.cli", *args), probe.domain, env=CHILD_ENV
     ) as rec:
-        wait_for(lambda: pub.get_subscription_count() > 0, 15, "the recorder")
+        wait_for(lambda: pub.get_subscription_count() > 0, 60, "the recorder")
         payload = "x" * 65536
         for i in range(100):  # 6.4 MiB: the first 1 MiB chunk the recorder flushes fails
             if rec.popen.poll() is not None:
                 break
             pub.publish(String(data=f"{i} {payload}"))
             time.sleep(0.01)
-        code = rec.wait(timeout=10)
+        code = rec.wait(timeout=60)
         output = rec.output()
     assert code == 1, output
     # Only our own lines: Fast DDS may log its own (e.g. a shared-memory port in use).
