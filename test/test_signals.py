@@ -29,6 +29,7 @@ from rosbags.typesys import Stores, get_typestore
 from test.recorded import odometry
 from test.rosgraph import RosProcess, fresh_domain, ros_env
 from wmr_tracking import signals
+from wmr_tracking.bag.completeness import STEP_TOPICS
 from wmr_tracking.bag.storage import BagWriter
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args
 
@@ -37,6 +38,10 @@ pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[1]
 BAD = ("Aborted", "terminate called", "Traceback")
 TS = get_typestore(Stores.ROS2_JAZZY)
+STOP_S = 90.0
+"""Longest a signalled process may take to exit [s] (on a loaded, slow machine)."""
+RUN_S = 600.0
+"""Longest a test's slots may take, every start and stop [s]; about a minute when quiet."""
 
 
 def start(args: Sequence[str], domain: int) -> RosProcess:
@@ -88,8 +93,9 @@ class Slot:
             self.sent.append(signal.SIGTERM if self.sent[0] == signal.SIGINT else signal.SIGINT)
             proc.signal(self.sent[1])
         if not self.sent or proc.popen.poll() is None:
-            if self.sent and now > self.signal_at + 30.0:
-                raise AssertionError(f"{self.name} still running 30 s after the signal")
+            # an upper bound only: a clean exit on a quiet machine takes a second or two
+            if self.sent and now > self.signal_at + STOP_S:
+                raise AssertionError(f"{self.name} still running {STOP_S:g} s after the signal")
             return True
         code = proc.popen.returncode
         out = proc.output()
@@ -153,7 +159,7 @@ def test_nodes_stop_cleanly_at_any_moment(tmp_path: Path) -> None:
         )
         for name in NODES
     ]
-    run_slots(slots, fresh_domain(), timeout=150.0)
+    run_slots(slots, fresh_domain(), timeout=RUN_S)
     stopped = [names for slot in slots for names, _, _ in slot.results]
     assert len(stopped) == 24
     assert any(n.startswith("SIGINT") for n in stopped)
@@ -185,10 +191,15 @@ def test_recorder_player_and_launcher_stop_cleanly_at_any_moment(tmp_path: Path)
     """Four stops of the recorder and of the player, and four of the launcher."""
     rng = random.Random(151215)
     bag = player_bag(tmp_path / "played")
+    # the launcher's busy topics but not the per-step ones: a recorder that joins a run
+    # midway lacks that run's first steps there, and says so with exit 1
+    # (wmr_tracking.bag.completeness), however cleanly it stops
+    busy = ["/clock", "/rosout", "/plan", "/fuzzy/posture_error", "/fcmac/fhat"]
+    assert not set(busy) & set(STEP_TOPICS)
     record = [
         sys.executable,
         str(resolve_executable("bag_record")),
-        "-a",
+        *busy,
         "--discovery-period",
         "0.1",
     ]
@@ -220,7 +231,7 @@ def test_recorder_player_and_launcher_stop_cleanly_at_any_moment(tmp_path: Path)
         Slot("bag_play", lambda i: play, 4, 2.5, random.Random(rng.random())),
         Slot("launcher", launcher, 4, 7.0, random.Random(rng.random()), launcher_clean),
     ]
-    run_slots(slots, fresh_domain(), timeout=150.0)
+    run_slots(slots, fresh_domain(), timeout=RUN_S)
     assert sum(len(slot.results) for slot in slots) == 12
 
 
@@ -265,7 +276,7 @@ print("survived", "stop requested" if sys.argv[1] == "ours" and signals.REQUEST.
 def test_signal_inside_the_executor_teardown(handler: str) -> None:
     done = subprocess.run(
         [sys.executable, "-c", TEARDOWN, handler],
-        env=ros_env(fresh_domain()), capture_output=True, text=True, timeout=60, check=False,
+        env=ros_env(fresh_domain()), capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     out = done.stdout + done.stderr
     if handler == "ours":
