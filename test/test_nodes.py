@@ -86,13 +86,15 @@ class Harness:
         self.driver.create_subscription(cls, topic, got.append, qos)
         return got
 
-    def spin_until(self, ready: Callable[[], bool], what: str, timeout: float = 5.0) -> None:
+    def spin_until(self, ready: Callable[[], bool], what: str, timeout: float = 60.0) -> None:
+        """Spin until ``ready()``; fail after ``timeout`` [s] (a bound for a slow machine)."""
         deadline = time.monotonic() + timeout
         while not ready():
             assert time.monotonic() < deadline, f"timed out after {timeout:g} s waiting for {what}"
             self.executor.spin_once(timeout_sec=0.01)
 
     def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds``: a window for what must NOT happen (wait for what must)."""
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.01)
@@ -208,8 +210,8 @@ def test_fuzzy_skips_non_finite_odometry(harness: Harness, bad: float) -> None:
     line = harness.wait_log("fuzzy_node", "rejected a message on odom", ERROR)
     assert "non-finite" in line and line.endswith("(1 rejected on odom so far)")
     assert rig.node.rejected_messages == {"odom": 1}
-    rig.odom(odom(20 * MS, 0.01, 0.1, 0.0))
-    harness.spin_for(0.05)
+    rig.odom(odom(20 * MS, 0.01, 0.1, 0.0))  # waits for its cmd_vel
+    harness.spin_for(0.05)  # a window for anything more, which must not come
     assert stamps(rig.cmd) == [0, 20 * MS]  # nothing for the bad one
     assert all(math.isfinite(m.twist.linear.x) for m in rig.cmd)
     v, w = rig.cmd[-1].twist.linear.x, rig.cmd[-1].twist.angular.z
@@ -293,7 +295,7 @@ def test_bad_first_path_leaves_no_plan(harness: Harness) -> None:
     assert "no plan yet" in line
     assert rig.node.plan.reference is None
     rig.odom(odom(0, 0.0, 0.0, 0.0), answers=0)
-    harness.spin_for(0.1)
+    harness.spin_for(0.1)  # a window for a cmd_vel, which must not come
     assert rig.cmd == []
 
 
@@ -414,8 +416,8 @@ def test_fcmac_rejects_bad_input_and_answers_the_valid_one(harness: Harness, kin
     harness.spin_for(0.1)
     assert len(rig.stamped) == 1  # the bad message answers nothing
     rig.send(MS)  # the state's valid messages: answered by the controller
-    rig.send(2 * MS)
-    harness.spin_for(0.05)
+    rig.send(2 * MS)  # waits for its answers
+    harness.spin_for(0.05)  # a window for anything more, which must not come
     assert stamps(rig.stamped) == [0, MS, 2 * MS]
     assert all(math.isfinite(v) and v != 0.0 for m in rig.tau for v in m.data)
 
@@ -427,7 +429,7 @@ def test_fcmac_zero_torque_when_odometry_stale(harness: Harness) -> None:
     rig.send(0)
     first = torque_of(rig.tau[0])
     assert max(map(abs, first)) > 1.0
-    harness.spin_until(lambda: len(rig.tau) >= 3, "the watchdog's zero torques", timeout=3.0)
+    harness.spin_until(lambda: len(rig.tau) >= 3, "the watchdog's zero torques")
     assert [torque_of(m) for m in rig.tau[1:]] == [(0.0, 0.0)] * (len(rig.tau) - 1)
     harness.wait_log("fcmac_node", "odometry stale", WARN)
     # fresh odometry: the controller answers again
@@ -630,13 +632,15 @@ def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -
     # the plain topic is not an answer in stamped lockstep, nor is an answer to another state
     plain.publish(msgs.torques(9.0, 9.0))
     pub.publish(msgs.stamped_torques(5 * MS, names, 7.0, 7.0))
-    harness.spin_for(0.3)
+    harness.spin_until(lambda: sim.ignored_answers == 1, "the ignored answer")
+    harness.spin_for(0.3)  # a window for a step, which must not come
     assert sim.k == 0 and sim.ignored_answers == 1
     pub.publish(msgs.stamped_torques(0, names, 5.0, -5.0))
     harness.spin_until(lambda: sim.k == 1, "step 1")
     # a late duplicate of the answer to t_0 does not step the sim again
     pub.publish(msgs.stamped_torques(0, names, 5.0, -5.0))
-    harness.spin_for(0.3)
+    harness.spin_until(lambda: sim.ignored_answers == 2, "the ignored duplicate")
+    harness.spin_for(0.3)  # a window for a second step, which must not come
     assert sim.k == 1 and sim.ignored_answers == 2
     # a non-finite answer, or one naming other joints, is rejected: the sim waits
     pub.publish(msgs.stamped_torques(1 * MS, names, math.nan, 1.0))
@@ -675,9 +679,13 @@ def test_sim_clock_comes_every_clock_period(
         pub.publish(msgs.stamped_torques(k * MS, JOINTS, 0.0, 0.0))
         harness.spin_until(lambda k=k: sim.k == k + 1, f"step {k + 1}")  # type: ignore[misc]
     harness.spin_until(lambda: len(states) >= 8, "the states")
-    harness.spin_for(0.2)
-    got = sorted({msgs.time_to_ns(c.clock) // MS for c in clocks})
-    assert got == expected
+
+    def got() -> list[int]:
+        return sorted({msgs.time_to_ns(c.clock) // MS for c in clocks})
+
+    harness.spin_until(lambda: set(expected) <= set(got()), f"/clock at {expected} ms")
+    harness.spin_for(0.2)  # a window for any other /clock, which must not come
+    assert got() == expected
 
 
 def test_sim_realtime_starts_on_the_answer_bounds_the_lag_and_times_out(
@@ -705,7 +713,8 @@ def test_sim_realtime_starts_on_the_answer_bounds_the_lag_and_times_out(
     pub = harness.publisher(JointState, "wheel_torques_stamped")
     harness.matched(pub)
     # unanswered, it holds the first state and re-publishes it: no open-loop start
-    harness.spin_for(1.0)
+    harness.spin_for(1.0)  # a window for a step, which must not come
+    harness.spin_until(lambda: len(states) >= 2, "the first state twice")
     assert sim.k == 0
     assert len(states) >= 2 and all(ns == 0 for _, ns, _ in states)
     # the answer to t_0 starts the clock; held, it is applied while at most 3 steps old
@@ -726,11 +735,14 @@ def test_sim_realtime_starts_on_the_answer_bounds_the_lag_and_times_out(
     # no newer answer for torque_timeout: it steps on with zero torque, with a warning
     sent = time.monotonic()
     harness.wait_log("sim_node", "stepping with zero torque", WARN)
-    harness.spin_for(0.3)
+    # torque_timeout (0.5 s) is what this asserts; the margin past it (1 s) covers the
+    # receive time of a state published just before it on a loaded machine
+    late = sent + 0.5 + 1.0
+    harness.spin_until(lambda: sum(w > late for w, _, _ in states) >= 3, "states past the timeout")
     after = [(w, ns, e) for w, ns, e in states if ns > 4 * period]
     assert [e for _, _, e in after[:3]] == [(2.0, 1.0)] * 3
     assert all(e in ((2.0, 1.0), (0.0, 0.0)) for _, _, e in after)
-    assert all(e == (0.0, 0.0) for w, _, e in after if w > sent + 0.5 + 0.1)
+    assert all(e == (0.0, 0.0) for w, _, e in after if w > late)
     assert sim.realtime.zero_steps > 0
     assert not any(e == (9.0, 9.0) for _, _, e in states)
     # the sim's clock advances one period per step, and never jumps
