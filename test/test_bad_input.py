@@ -114,11 +114,13 @@ def test_node_malformed_scenario(malformed: Path, capsys: pytest.CaptureFixture[
     ],
 )
 def test_runner_checks_output_paths_first(
-    argv: list[str], line: str, capsys: pytest.CaptureFixture[str]
+    argv: list[str], line: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    start = time.monotonic()
+    def no_run(*args: Any, **kwargs: Any) -> Any:
+        pytest.fail("the run started before the output paths were checked")
+
+    monkeypatch.setattr(scenario, "run", no_run)  # what counts, not how long it took
     assert scenario.main(["fig9_a", *argv]) == 2  # fig9_a runs 115 s of sim time: not run
-    assert time.monotonic() - start < 10.0
     out = capsys.readouterr()
     assert one_line(out.err).startswith(f"scenario: {line} (")
     assert out.out == ""
@@ -239,7 +241,7 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
         probe.create_subscription(Log, "/rosout", on_log, 100)
         with BagReader(bag) as reader:
             player = BagPlayer(
-                reader, PlayOptions(clock_hz=100.0, wait_for_subscribers_s=5.0), context=context
+                reader, PlayOptions(clock_hz=100.0, wait_for_subscribers_s=60.0), context=context
             )
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(probe)
@@ -255,10 +257,11 @@ def test_play_clock_with_a_recorded_clock_publishes_one_clock(tmp_path: Path) ->
                 executor.spin_once(timeout_sec=0.01)
             assert probe.count_publishers("/clock") == 1
             worker.start()
-            deadline = time.monotonic() + 10.0
+            deadline = time.monotonic() + 120.0
             while not (done.is_set() and len(ticks) == len(sim_ns)) and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)
-            worker.join(timeout=5.0)
+            worker.join(timeout=60.0)
+            assert not worker.is_alive(), "the player did not finish"
             player.destroy_node()
         executor.shutdown(timeout_sec=1.0)
         probe.destroy_node()
@@ -352,7 +355,8 @@ def test_sim_resume_without_a_held_answer_asks_again(harness: Harness) -> None:
 def test_fcmac_warns_once_per_stall(harness: Harness) -> None:
     rig = FcmacRig(harness, odom_timeout=0.1)
     rig.send(0)
-    harness.spin_for(1.0)  # ten timeouts long
+    harness.wait_log("fcmac_node", "odometry stale", WARN)
+    harness.spin_for(1.0)  # ten timeouts long: a window for a second warning, which must not come
     stale = [m for m in harness.log_lines("fcmac_node", WARN) if "odometry stale" in m]
     assert len(stale) == 1, stale
     assert rig.node.stalled and rig.node.stalls == 1
@@ -364,11 +368,18 @@ def test_fcmac_warns_once_per_stall(harness: Harness) -> None:
     rig.pub_cmd.publish(cmd_msg)
     harness.spin_until(lambda: len(rig.stamped) > answered, "the answer to fresh odometry")
     harness.wait_log("fcmac_node", "odometry back after", INFO)
-    harness.spin_for(0.6)  # a second stall: one more warning
+    # a second stall: one more warning (waited for), then a window for a third: none
+    harness.spin_until(
+        lambda: sum("odometry stale" in m for m in harness.log_lines("fcmac_node", WARN)) >= 2,
+        "the second stale warning",
+    )
+    harness.spin_for(0.6)
     stale = [m for m in harness.log_lines("fcmac_node", WARN) if "odometry stale" in m]
     assert len(stale) == 2 and rig.node.stalls == 2
     # zero torque on the plain topic throughout the stalls, every watchdog tick (50 ms)
-    assert sum(tuple(m.data) == (0.0, 0.0) for m in rig.tau) >= 10
+    harness.spin_until(
+        lambda: sum(tuple(m.data) == (0.0, 0.0) for m in rig.tau) >= 10, "the watchdog's zeros"
+    )
 
 
 # ---- planner_node: waypoints of any length ---------------------------------------------

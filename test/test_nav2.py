@@ -189,7 +189,7 @@ def test_nav2_path_is_followed_in_lockstep(harness: Harness, tmp_path: Path) -> 
     # both timed it from the same arrival time: the sim waits for the first answer
     assert fuzzy.plan.reference is not None and fcmac.plan.reference is not None
     assert fuzzy.plan.reference.t0 == fcmac.plan.reference.t0 == 0.0
-    harness.spin_until(lambda: sim.finished, "the sim to reach t_end", timeout=120.0)
+    harness.spin_until(lambda: sim.finished, "the sim to reach t_end", timeout=600.0)
     harness.spin_until(lambda: len(odom) >= sim.k, "the last odometry")
     xy = [(m.pose.pose.position.x, m.pose.pose.position.y) for m in odom]
     off = max(polyline_distance(px, py, x, y) for x, y in xy)

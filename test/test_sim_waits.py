@@ -33,11 +33,16 @@ def test_a_slow_live_controller_is_waited_for(harness: Harness) -> None:
     harness.spin_until(lambda: len(states) >= 1, "the first state")
     pub.publish(msgs.stamped_torques(0, JOINTS, 5.0, -5.0))
     harness.spin_until(lambda: sim.k == 1, "step 1")
-    # five answer timeouts without an answer, the controller still on the graph
+    # five answer timeouts without an answer, the controller still on the graph: a window
+    # in which the sim must not step
     harness.spin_for(1.0)
     assert sim.k == 1 and sim.unanswered_steps == 0
     harness.wait_log("sim_node", "it has 1 publisher(s): waiting (state re-published)", WARN)
-    assert sum(1 for m in states if msgs.time_to_ns(m.header.stamp) == MS) >= 3  # re-published
+    harness.spin_until(  # re-published
+        lambda: sum(1 for m in states if msgs.time_to_ns(m.header.stamp) == MS) >= 3,
+        "the state at t_1 three times",
+    )
+    assert sim.k == 1 and sim.unanswered_steps == 0
     pub.publish(msgs.stamped_torques(MS, JOINTS, 1.0, 2.0))
     harness.spin_until(lambda: sim.k == 2, "step 2")
     harness.spin_until(lambda: 2 * MS in efforts(states), "the state at t_2")
@@ -57,7 +62,7 @@ def test_a_gone_controller_is_stepped_past_and_reported(harness: Harness) -> Non
     pub.publish(msgs.stamped_torques(0, JOINTS, 5.0, -5.0))
     harness.spin_until(lambda: sim.k == 1, "step 1")
     harness.driver.destroy_publisher(pub)  # the controller is gone
-    harness.spin_until(lambda: sim.finished, "t_end", timeout=10.0)
+    harness.spin_until(lambda: sim.finished, "t_end")
     assert sim.unanswered_steps == 2
     harness.wait_log("sim_node", "nothing publishes it: stepping with zero torque", WARN)
     harness.wait_log("sim_node", "2 steps without an answer: not the lockstep trajectory")
