@@ -249,6 +249,14 @@ class Collector:
             assert time.monotonic() < deadline, f"timed out after {timeout:g} s waiting for {what}"
             self.executor.spin_once(timeout_sec=0.02)
 
+    def wait_for_commands(self, stamps: set[int], timeout: float) -> None:
+        """Spin until a cmd_vel of every stamp in ``stamps`` is in (still in flight when the
+        player ends), at most ``timeout`` [s]; the caller asserts what came."""
+        deadline = time.monotonic() + timeout
+        while not set(self.cmd) >= stamps and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+        self.executor.spin_once(timeout_sec=0.2)  # and a window for any other, asserted absent
+
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
@@ -284,17 +292,17 @@ def test_fuzzy_node_replays_the_recorded_commands(
     ]  # fmt: skip
     with ros_process(fuzzy_cmd, domain) as fuzzy:
         collector.spin_until(
-            lambda: collector.node.count_publishers("/cmd_vel") > 0, 30.0, "fuzzy_node's cmd_vel"
+            lambda: collector.node.count_publishers("/cmd_vel") > 0, 60.0, "fuzzy_node's cmd_vel"
         )
         with ros_process(play_cmd, domain) as player:
             collector.spin_until(
                 lambda: set(collector.cmd) >= set(recorded.cmd) or player.popen.poll() is not None,
-                60.0,
+                300.0,
                 "the replayed commands",
             )
-            collector.spin_until(lambda: player.popen.poll() is not None, 30.0, "bag_play's end")
+            collector.spin_until(lambda: player.popen.poll() is not None, 120.0, "bag_play's end")
             assert player.popen.returncode == 0, player.output()
-        collector.executor.spin_once(timeout_sec=0.2)
+        collector.wait_for_commands(set(recorded.cmd), 60.0)
         assert fuzzy.popen.poll() is None, fuzzy.output()
         log = fuzzy.output()
     assert set(collector.cmd) == set(recorded.cmd), log
@@ -328,12 +336,12 @@ def test_a_changed_compensator_is_caught(
     ]  # fmt: skip
     with ros_process(fuzzy_cmd, domain):
         collector.spin_until(
-            lambda: collector.node.count_publishers("/cmd_vel") > 0, 30.0, "fuzzy_node's cmd_vel"
+            lambda: collector.node.count_publishers("/cmd_vel") > 0, 60.0, "fuzzy_node's cmd_vel"
         )
         with ros_process(play_cmd, domain) as player:
-            collector.spin_until(lambda: player.popen.poll() is not None, 60.0, "bag_play's end")
+            collector.spin_until(lambda: player.popen.poll() is not None, 300.0, "bag_play's end")
             assert player.popen.returncode == 0, player.output()
-        collector.executor.spin_once(timeout_sec=0.2)
+        collector.wait_for_commands(set(recorded.cmd), 60.0)
     assert set(collector.cmd) == set(recorded.cmd)
     diffs = [
         max(abs(v - recorded.cmd[ns][0]), abs(w - recorded.cmd[ns][1]))

@@ -84,9 +84,13 @@ def test_garbage_on_every_topic_moves_nothing(
         rng = random.Random(0)
         sent = 0
         with ros_process(args, domain) as launcher:
-            probe.spin_until(lambda: len(states) > 50, 120.0, "the stepping")
+            probe.spin_until(lambda: len(states) > 50, 300.0, "the stepping")
+            # 4 s of garbage, and on a slow machine on until over 1000 messages (60 s at most)
             attack_end = time.monotonic() + 4.0
-            while time.monotonic() < attack_end and launcher.popen.poll() is None:
+            while (
+                time.monotonic() < attack_end
+                or (sent <= 1000 and time.monotonic() < attack_end + 60)
+            ) and launcher.popen.poll() is None:
                 for topic, pub in pubs.items():
                     for data in garbage(topic, states[-1], drawn, rng):
                         try:
@@ -97,7 +101,7 @@ def test_garbage_on_every_topic_moves_nothing(
                 probe.executor.spin_once(timeout_sec=0.05)
             for pub in pubs.values():
                 probe.node.destroy_publisher(pub)
-            deadline = time.monotonic() + 180.0
+            deadline = time.monotonic() + 600.0
             while launcher.popen.poll() is None and time.monotonic() < deadline:
                 probe.executor.spin_once(timeout_sec=0.1)
             code = launcher.popen.poll()

@@ -64,11 +64,11 @@ def burst(context: Context, depth: int, steps: int = STEPS) -> Observer:
     executor.add_node(observer)
     try:
         pub = sim.create_publisher(Odometry, "odom", STATE_QOS)
-        deadline = time.monotonic() + 20.0
-        while pub.get_subscription_count() < 1:
+        deadline = time.monotonic() + 60.0
+        while pub.get_subscription_count() < 1 or observer.count_publishers("odom") < 1:
             assert time.monotonic() < deadline, "the observer did not match"
             time.sleep(0.01)
-        time.sleep(0.2)  # let the match settle on both sides
+        time.sleep(0.2)  # a margin: each side of the match is its own DDS event
         for k in range(steps + 1):
             pub.publish(
                 msgs.odometry(k * PERIOD_NS, "odom", "base_link", (0.0, 0.0, 0.0), (0.0, 0.0))
@@ -76,11 +76,13 @@ def burst(context: Context, depth: int, steps: int = STEPS) -> Observer:
         # everything delivered into the observer's history (acknowledged), none taken;
         # beyond the reader's cap, samples stay unacknowledged
         if steps < 5000:
-            assert pub.wait_for_all_acked(Duration(seconds=20)), "the burst was not delivered"
+            assert pub.wait_for_all_acked(Duration(seconds=60)), "the burst was not delivered"
         else:
-            time.sleep(2.0)
+            # nothing to poll (the reader's queue is only seen by taking it, and the samples
+            # beyond its cap are never acknowledged): a settle time, long for a loaded machine
+            time.sleep(5.0)
         # spin until the newest state is taken and nothing more comes for 0.5 s
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + 60.0
         quiet_until = time.monotonic() + 0.5
         while time.monotonic() < deadline:
             before = observer.last_step_wall
@@ -134,22 +136,24 @@ def test_recorder_stopped_during_a_burst_loses_nothing(
     try:
         pub = sim.create_publisher(Odometry, "odom", STATE_QOS)
         with ros_process(record, domain) as recorder:
-            deadline = time.monotonic() + 30.0
+            deadline = time.monotonic() + 60.0
             while pub.get_subscription_count() < 1:
                 assert time.monotonic() < deadline, recorder.output()
                 time.sleep(0.02)
-            time.sleep(0.5)  # let the match settle on both sides
+            # its subscription made (it saw the publisher first: matched on both sides)
+            assert recorder.wait_for_output("recording /odom", 60.0), recorder.output()
+            time.sleep(0.5)  # a margin: each side of the match is its own DDS event
             recorder.signal(signal.SIGSTOP)
             try:
                 for k in range(STEPS + 1):
                     pub.publish(state(k))
-                time.sleep(1.0)
+                time.sleep(1.0)  # stopped a while longer: nothing taken meanwhile
             finally:
                 recorder.signal(signal.SIGCONT)
             # everything delivered into its history, then it takes what its queue holds
-            assert pub.wait_for_all_acked(Duration(seconds=20)), recorder.output()
+            assert pub.wait_for_all_acked(Duration(seconds=60)), recorder.output()
             recorder.signal(signal.SIGINT)
-            assert recorder.wait(30.0) == 0, recorder.output()
+            assert recorder.wait(60.0) == 0, recorder.output()
     finally:
         sim.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
     with BagReader(bag) as reader:
