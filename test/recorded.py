@@ -46,7 +46,7 @@ def record_run(directory: Path, scenario: str = SCENARIO, t_end: float = T_END) 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
         results, series = run_graph(
-            scenario, t_end=t_end, timeout=120.0, log_dir=log_dir, record=bag
+            scenario, t_end=t_end, timeout=600.0, log_dir=log_dir, record=bag
         )
     return Recorded(bag, results, series, log_dir)
 

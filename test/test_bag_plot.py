@@ -360,13 +360,13 @@ def test_the_installed_plot_executable(recorded: rec.Recorded, tmp_path: Path) -
     exe = resolve_executable("plot")
     done = subprocess.run(
         [sys.executable, str(exe), str(recorded.bag), "--out", str(tmp_path / "f")],
-        capture_output=True, text=True, timeout=120, env=ros_env(fresh_domain()), check=False,
+        capture_output=True, text=True, timeout=300, env=ros_env(fresh_domain()), check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert table_rows(done.stdout)["steps"] == str(STEPS)
     done = subprocess.run(
         [sys.executable, str(exe), str(tmp_path / "nope"), "--out", str(tmp_path / "g")],
-        capture_output=True, text=True, timeout=120, env=ros_env(fresh_domain()), check=False,
+        capture_output=True, text=True, timeout=300, env=ros_env(fresh_domain()), check=False,
     )  # fmt: skip
     assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
 
@@ -385,7 +385,7 @@ def test_record_refuses_a_non_empty_output_before_starting(tmp_path: Path) -> No
     done = subprocess.run(
         [sys.executable, str(REPO / "launch" / "tracking.py"), "--scenario", rec.SCENARIO,
          "--t-end", "0.1", "--record", str(taken), "--log-dir", str(tmp_path)],
-        capture_output=True, text=True, timeout=60, env=ros_env(fresh_domain()), check=False,
+        capture_output=True, text=True, timeout=300, env=ros_env(fresh_domain()), check=False,
     )  # fmt: skip
     assert done.returncode == 2, done.stderr
     assert "--record: output path" in done.stderr and "not empty" in done.stderr

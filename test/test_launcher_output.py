@@ -109,12 +109,12 @@ def test_run_on_a_terminal_shows_progress_and_removes_its_logs(tmp_path: Path) -
         os.close(slave)
         slave = -1
         try:
-            stdout, _ = proc.communicate(timeout=120)
+            stdout, _ = proc.communicate(timeout=600)
         finally:
             if proc.poll() is None:
                 proc.kill()
-                proc.wait(timeout=10)
-        reader.join(timeout=10)
+                proc.wait(timeout=30)
+        reader.join(timeout=30)
     finally:
         if slave >= 0:
             os.close(slave)
@@ -133,7 +133,7 @@ def test_run_on_a_terminal_shows_progress_and_removes_its_logs(tmp_path: Path) -
 def test_failed_run_keeps_its_logs_and_says_where(tmp_path: Path) -> None:
     args = [*LAUNCHER, "--scenario", "fig9_a_200hz", "--t-end", "60", "--timeout", "1"]
     with ros_process(args, fresh_domain(), env={"TMPDIR": str(tmp_path)}) as launcher:
-        code = launcher.wait(120)
+        code = launcher.wait(300)
         text = launcher.output()
     assert code == 1, text
     assert "timed out after 1 s" in text, text

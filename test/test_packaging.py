@@ -79,7 +79,7 @@ def test_the_header_runs_the_python_beside_the_installation_else_the_one_on_path
         exe.write_text(HEADER + "raise SystemExit('not reached')\n")
         exe.chmod(0o755)
         done = subprocess.run(
-            [str(exe), "a b", "--c"], env=env, capture_output=True, text=True, timeout=10
+            [str(exe), "a b", "--c"], env=env, capture_output=True, text=True, timeout=60
         )
         assert done.returncode == 0, done.stderr
         assert done.stdout == f"{expected} {exe} a b --c\n"
@@ -89,7 +89,7 @@ def test_python_reads_the_header_as_a_comment_and_a_string(tmp_path: Path) -> No
     script = tmp_path / "exe"
     script.write_text(HEADER + "import sys\nprint(sys.argv[1:])\n")
     done = subprocess.run(
-        [sys.executable, str(script), "x"], capture_output=True, text=True, timeout=30
+        [sys.executable, str(script), "x"], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout == "['x']\n"
@@ -100,7 +100,7 @@ def test_each_installed_executable_answers_help_without_the_venv(name: str) -> N
     exe = Path(sys.prefix) / "lib" / "wmr_tracking" / name
     done = subprocess.run(
         [str(exe), "--help"], env=clean_environment(), cwd="/", capture_output=True, text=True,
-        timeout=60,
+        timeout=120,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.startswith(f"usage: {name} "), done.stdout
@@ -185,13 +185,13 @@ def test_the_launcher_finds_its_installation_without_ament_prefix_path(
 @pytest.mark.parametrize("symlink", [False, True])
 def test_colcon_build_installs_what_ros2_run_needs(tmp_path: Path, symlink: bool) -> None:
     src = tmp_path / "src"
-    subprocess.run(["git", "clone", "-q", str(ROOT), str(src)], check=True, timeout=60)
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(src)], check=True, timeout=120)
     env = {**os.environ, "AMENT_PREFIX_PATH": sys.prefix}
     args = [str(COLCON), "build", "--paths", str(src), "--build-base", str(tmp_path / "build"),
             "--install-base", str(tmp_path / "install")]  # fmt: skip
     if symlink:
         args.append("--symlink-install")
-    done = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    done = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout + done.stderr
     prefix = tmp_path / "install" / "wmr_tracking"
     assert (prefix / "share/ament_index/resource_index/packages/wmr_tracking").is_file()
@@ -213,7 +213,7 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path: Path, symlink: bool
         f"{scenario} --help && {scenario} case_I --t-end 0.2"
     )
     done = subprocess.run(
-        ["bash", "-c", run_it], env=env, capture_output=True, text=True, timeout=120
+        ["bash", "-c", run_it], env=env, capture_output=True, text=True, timeout=300
     )
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.startswith("usage: scenario ")

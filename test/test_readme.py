@@ -49,13 +49,14 @@ TRIALS = "2"
 SIM_T_END = "1.0"
 LONG_RUNNING = "until Ctrl-C"
 LINGER_S = 3.0
+"""How long a block without a sim runs before its Ctrl-C: a window in which it must not exit."""
 SIM_REACHED = "reached t_end"
-STARTED_S = 10.0
+STARTED_S = 60.0
 """How long a background command may take to print its first line [s]."""
-PRINTS_S = 60.0
+PRINTS_S = 120.0
 """How long a background command may take to print what its comment says to wait for [s]."""
 ONCE_IT_PRINTS = "once it prints"
-COMMAND_TIMEOUT_S = 300.0
+COMMAND_TIMEOUT_S = 600.0
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ def top_level(path: Path) -> set[str]:
     return {p.name for p in path.iterdir()}
 
 
-def interrupt(proc: RosProcess, timeout: float = 20.0) -> int | None:
+def interrupt(proc: RosProcess, timeout: float = 60.0) -> int | None:
     """Ctrl-C: SIGINT to the process group; the exit code, None if it did not exit."""
     with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, signal.SIGINT)

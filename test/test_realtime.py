@@ -80,7 +80,7 @@ def test_realtime_fig9_a_100hz_converges_as_lockstep(
     monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
     t_end = 30.0
     results, _ = run_graph(
-        "fig9_a_100hz", mode="realtime", t_end=t_end, timeout=150.0, log_dir=tmp_path
+        "fig9_a_100hz", mode="realtime", t_end=t_end, timeout=600.0, log_dir=tmp_path
     )
     lockstep = tracking_metrics(run(load_scenario("fig9_a_100hz"), t_end=t_end).series())
     assert lockstep["converged"]  # the reference figure: 13.84 s

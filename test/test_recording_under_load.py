@@ -39,7 +39,7 @@ def two_burners() -> Iterator[None]:
         for proc in procs:
             proc.kill()
         for proc in procs:
-            proc.wait(timeout=10)
+            proc.wait(timeout=30)
 
 
 def bag_contents(bag: Path) -> tuple[dict[str, int], dict[str, set[int]]]:
