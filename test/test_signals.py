@@ -29,7 +29,6 @@ from rosbags.typesys import Stores, get_typestore
 from test.recorded import odometry
 from test.rosgraph import RosProcess, fresh_domain, ros_env
 from wmr_tracking import signals
-from wmr_tracking.bag.completeness import STEP_TOPICS
 from wmr_tracking.bag.storage import BagWriter
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args
 
@@ -191,15 +190,12 @@ def test_recorder_player_and_launcher_stop_cleanly_at_any_moment(tmp_path: Path)
     """Four stops of the recorder and of the player, and four of the launcher."""
     rng = random.Random(151215)
     bag = player_bag(tmp_path / "played")
-    # the launcher's busy topics but not the per-step ones: a recorder that joins a run
-    # midway lacks that run's first steps there, and says so with exit 1
-    # (wmr_tracking.bag.completeness), however cleanly it stops
-    busy = ["/clock", "/rosout", "/plan", "/fuzzy/posture_error", "/fcmac/fhat"]
-    assert not set(busy) & set(STEP_TOPICS)
+    # -a: a recorder that joins a run midway, or is stopped before its end, counts the
+    # gaps of the span it recorded and exits 0 (wmr_tracking.bag.completeness)
     record = [
         sys.executable,
         str(resolve_executable("bag_record")),
-        *busy,
+        "-a",
         "--discovery-period",
         "0.1",
     ]
