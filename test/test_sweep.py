@@ -553,9 +553,9 @@ def test_a_file_that_is_no_sweep_is_one_line(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and re.search(match, err), err
     assert cli.main([str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
-    assert capsys.readouterr().err.endswith(
-        "none.yaml: cannot read it (No such file or directory)\n"
-    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "none.yaml'; known in config/sweeps: [" in err, err
+    assert "'example'" in err, err
 
 
 def test_the_batched_engine_is_wired_through_batch_run_batch_and_supports(

@@ -180,12 +180,14 @@ def _report_completeness(prog: str, recorder: Any) -> int:
     checked = recorder.completeness()
     if checked is None:
         return 0
-    found, note = checked
+    found, note, strict = checked
     text = completeness.describe(found) + (f" ({note})" if note else "")
     if recorder.unparsable:
         text += f" ({recorder.unparsable} per-step messages had no readable stamp)"
-    print(f"{prog}: {text}", file=sys.stderr, flush=True)
-    return 1 if completeness.incomplete(found) else 0
+    lost = bool(completeness.incomplete(found))
+    warning = "warning: " if lost and not strict else ""
+    print(f"{prog}: {warning}{text}", file=sys.stderr, flush=True)
+    return 1 if lost and strict else 0
 
 
 def play_parser() -> argparse.ArgumentParser:

@@ -284,16 +284,16 @@ class BagRecorder(Node):
             self._progress_sent = ns
             self._progress_pub.publish(Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
 
-    def completeness(self) -> tuple[list[TopicCount], str] | None:
-        """(counts of the per-step topics against the run's grid, a note); None without one.
+    def completeness(self) -> tuple[list[TopicCount], str, bool] | None:
+        """(counts of the per-step topics against a grid, a note, whether a gap is a loss).
 
-        Once the sim reported its end (``/wmr/sim_status``), every state t_0 … t_end must be
-        in the bag: a cut tail is a loss. Before that (a recording stopped first, or
-        started late), only the states between the oldest and the newest that every topic
-        reached are counted, so gaps are found but an early stop or a late start is not
-        taken for a loss; the note then says which span was recorded.
-        The period is the sim's, else the launcher's (``/wmr/run_info``), else the stamps'
-        own.
+        With the sim's report (``/wmr/sim_status``) the grid is the sim's: once it reached
+        its end, every state t_0 … t_end must be in the bag (a cut tail is a loss); before
+        that (a recording stopped first, or started late), the states between the oldest
+        and the newest that every topic reached. Without it (by-hand topics, a replay
+        without the report) the period is the launcher's (``/wmr/run_info``) or the
+        stamps' own, and gaps are reported as a warning only: the stamps may come from
+        more than one publisher. None without any per-step message.
         """
         topics = [t for t in STEP_TOPICS if t in self._subscriptions_by_topic]
         if not topics or any(t not in self._newest for t in topics):
@@ -301,7 +301,7 @@ class BagRecorder(Node):
         status, info = self.sim_status, self.run_info
         if status is not None and status.finished:
             found = completeness.counts(self.stamps, status.period_ns, status.t_ns, topics)
-            return found, ""
+            return found, "", True
         if status is not None:
             period: int | None = status.period_ns
         elif info is not None:
@@ -313,7 +313,10 @@ class BagRecorder(Node):
         end = min(self._newest[t] for t in topics) // period * period
         start = -(-max(min(self.stamps[t]) for t in topics) // period) * period
         note = f"recorded t = {start / 1e9:g} … {end / 1e9:g} s, before the sim reported its end"
-        return completeness.counts(self.stamps, period, end, topics, start), note
+        if status is None:
+            note += "; no /wmr/sim_status, so a gap may be another publisher's"
+        found = completeness.counts(self.stamps, period, end, topics, start)
+        return found, note, status is not None
 
     def stop_discovery(self) -> None:
         """Stop polling the graph (before draining)."""
