@@ -91,8 +91,10 @@ def burst(context: Context, depth: int, steps: int = STEPS) -> Observer:
             executor.spin_once(timeout_sec=0.05)
             if observer.last_step_wall != before:
                 quiet_until = time.monotonic() + 0.5
-            elif observer.last_ns == steps * PERIOD_NS and time.monotonic() > quiet_until:
-                break
+            elif time.monotonic() > quiet_until and (
+                observer.last_ns == steps * PERIOD_NS or (steps >= 5000 and observer.last_ns >= 0)
+            ):
+                break  # beyond the cap the newest state may be among the lost
         observer.decode()
         return observer
     finally:
