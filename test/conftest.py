@@ -49,3 +49,14 @@ def harness() -> Iterator[Harness]:
         if h is not None:
             h.close()
         rclpy.shutdown(context=context)
+
+
+# The longest test files first: with ``pytest -n 2 --dist loadfile`` a long file that
+# starts last leaves one worker idle at the end (test_readme alone takes about 4 minutes).
+LONGEST_FIRST = ("test_readme.py", "test_recording_under_load.py", "test_signals.py")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Run the files of ``LONGEST_FIRST`` first, in that order; the rest as collected."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
