@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from wmr_common.documents import parse_document
 from wmr_sim.status import SIM_STATUS_KIND, SimStatus
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import TopicCount
@@ -101,3 +102,17 @@ def test_sim_status_round_trip() -> None:
 def test_a_bad_sim_status_is_refused(text: str, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         SimStatus.from_json(text)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[1", "doc is not JSON"),
+        ("[1]", "doc is not a k document"),
+        ('{"kind": "k", "version": 2}', "doc version 2 is not 1"),
+    ],
+)
+def test_a_document_must_be_of_its_kind_and_version(text: str, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        parse_document(text, "k", "doc", 1)
+    assert parse_document('{"kind": "k", "version": 1, "x": 2}', "k", "doc", 1)["x"] == 2

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 
+from wmr_common.documents import parse_document
+
 SIM_STATUS_TOPIC = "/wmr/sim_status"
 SIM_STATUS_KIND = "wmr_tracking/sim_status"
 
@@ -45,12 +47,7 @@ class SimStatus:
     @classmethod
     def from_json(cls, text: str) -> SimStatus:
         """Parse :meth:`to_json`'s document; ``ValueError`` saying what is wrong."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"sim status is not JSON: {exc}") from None
-        if not isinstance(data, dict) or data.get("kind") != SIM_STATUS_KIND:
-            raise ValueError(f"sim status is not a {SIM_STATUS_KIND} document")
+        data = parse_document(text, SIM_STATUS_KIND, "sim status")
         try:
             status = cls(
                 t_ns=_integer(data["t_ns"]),

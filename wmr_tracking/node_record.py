@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from wmr_common.documents import parse_document
+
 NODE_CONFIG_PREFIX = "/wmr/node_config/"
 """Each node's effective configuration, latched, on ``NODE_CONFIG_PREFIX + node name``."""
 NODE_CONFIG_KIND = "wmr_tracking/node_config"
@@ -68,16 +70,7 @@ class NodeConfig:
     @classmethod
     def from_json(cls, text: str) -> NodeConfig:
         """Parse :func:`node_config_json`'s document; ``ValueError`` saying what is wrong."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"node config is not JSON: {exc}") from None
-        if not isinstance(data, dict) or data.get("kind") != NODE_CONFIG_KIND:
-            raise ValueError(f"node config is not a {NODE_CONFIG_KIND} document")
-        if data.get("version") != NODE_CONFIG_VERSION:
-            raise ValueError(
-                f"node config version {data.get('version')!r} is not {NODE_CONFIG_VERSION}"
-            )
+        data = parse_document(text, NODE_CONFIG_KIND, "node config", NODE_CONFIG_VERSION)
         configs = data.get("configs")
         if not isinstance(configs, dict) or not all(isinstance(v, dict) for v in configs.values()):
             raise ValueError("node config: configs must map names to mappings")

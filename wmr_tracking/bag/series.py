@@ -38,6 +38,7 @@ from typing import Any
 
 from rosbags.typesys import Stores, get_typestore
 
+from wmr_common.documents import parse_document
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_planner.untimed import is_untimed
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
@@ -153,14 +154,7 @@ class RunInfo:
     @classmethod
     def from_json(cls, text: str) -> RunInfo:
         """Parse :func:`run_info_json`'s document; ``ValueError`` saying what is wrong."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"run info is not JSON: {exc}") from None
-        if not isinstance(data, dict) or data.get("kind") != RUN_INFO_KIND:
-            raise ValueError(f"run info is not a {RUN_INFO_KIND} document")
-        if data.get("version") != RUN_INFO_VERSION:
-            raise ValueError(f"run info version {data.get('version')!r} is not {RUN_INFO_VERSION}")
+        data = parse_document(text, RUN_INFO_KIND, "run info", RUN_INFO_VERSION)
         try:
             info = cls(
                 scenario=str(data["scenario"]),
