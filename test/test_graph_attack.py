@@ -37,6 +37,10 @@ from wmr_tracking.scenario import run_metrics
 LAUNCHER = Path(__file__).resolve().parents[1] / "launch" / "tracking.py"
 T_END = 20.0
 PERIOD_NS = 10_000_000  # fig9_a_100hz
+VICTIMS = {"odom": 4, "joint_states": 2, "cmd_vel": 2, "wheel_torques_stamped": 1, "plan": 6}
+"""Subscriptions per topic: odom fuzzy, fcmac, the observer and the probe; plan two each
+(transient_local and volatile) of fuzzy, fcmac and the observer; in lockstep no node
+reads wheel_torques."""
 TOPICS = {"odom": Odometry, "joint_states": JointState, "cmd_vel": TwistStamped,
           "wheel_torques_stamped": JointState, "wheel_torques": Float64MultiArray,
           "plan": PathMsg}  # fmt: skip
@@ -85,6 +89,12 @@ def test_garbage_on_every_topic_moves_nothing(
         sent = 0
         with ros_process(args, domain) as launcher:
             probe.spin_until(lambda: len(states) > 50, 300.0, "the stepping")
+            # every victim's subscription matched (discovery is slow on a loaded machine)
+            probe.spin_until(
+                lambda: all(pubs[t].get_subscription_count() >= n for t, n in VICTIMS.items()),
+                120.0,
+                "the garbage publishers to match every subscriber",
+            )
             # 4 s of garbage, and on a slow machine on until over 1000 messages (60 s at most)
             attack_end = time.monotonic() + 4.0
             while (

@@ -15,7 +15,9 @@ The rules (the README's ```sh blocks are the source, so the two cannot drift apa
 - **Time**: where a command would run a whole scenario, a short one is substituted:
   every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario`` or ``sweep``
   command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S`` becomes
-  ``t_end:=1.0``, and ``tune``'s ``--trials N`` becomes ``--trials 2``.
+  ``t_end:=1.0``, and ``tune``'s ``--trials N`` becomes ``--trials 2``; a ``sweep`` or
+  ``tune`` without ``--engine`` gets ``--engine scalar`` (numba's first compile takes
+  minutes on a slow machine; ``test_batch`` covers the batched loop).
 - **Long-running commands**: a line that says "until Ctrl-C" runs in the background (a
   terminal of its own) while the block's next lines run; the next line starts once it has
   printed its first line (at most 10 s), as a user waits in each terminal; where its
@@ -88,11 +90,16 @@ def shortened(line: str) -> str:
         re.search(r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep))\s", out)
         and "--t-end" not in out
     ):
-        command, hash_, comment = out.partition(" #")
-        out = f"{command.rstrip()} --t-end {T_END}" + (
-            f"  {hash_.strip()}{comment}" if hash_ else ""
-        )
+        out = _append(out, f"--t-end {T_END}")
+    if re.search(r"lib/wmr_tracking/(sweep|tune)\s", out) and "--engine" not in out:
+        out = _append(out, "--engine scalar")
     return out
+
+
+def _append(line: str, arguments: str) -> str:
+    """``line`` with ``arguments`` added before its comment."""
+    command, hash_, comment = line.partition(" #")
+    return f"{command.rstrip()} {arguments}" + (f"  {hash_.strip()}{comment}" if hash_ else "")
 
 
 def readme_commands(text: str) -> list[Command]:
@@ -232,7 +239,7 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
         ".venv/bin/python launch/tracking.py --scenario x --t-end 0.3  # four"
     )
     assert shortened(".venv/lib/wmr_tracking/sweep s.yaml --out d  # c") == (
-        ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3  # c"
+        ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3 --engine scalar  # c"
     )
     assert shortened("tune x --trials 300 --out d") == "tune x --trials 2 --out d"
     assert shortened("sim_node --ros-args -p t_end:=114.89 -p m:=l") == (

@@ -257,7 +257,7 @@ sent = []
 def signalling_handle(self):
     if not sent:
         sent.append(True)
-        os.kill(os.getpid(), signal.SIGINT)
+        signal.raise_signal(signal.SIGINT)  # in this thread: not a DDS thread, whatever the load
     return handle.fget(self)
 
 rclpy.service.Service.handle = property(signalling_handle)

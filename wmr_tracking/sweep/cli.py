@@ -156,7 +156,6 @@ def main(argv: list[str] | None = None) -> int:
         base = base_scenario(sweep, sweep_file)
         specs = expand(sweep, fingerprint(base, t_end))
         chosen = engine.resolve_engine(args.engine, build_all(base, specs))
-        compile_notice(chosen)
         check_output(out, "--out", directory=True)
         header = results.columns(sweep.keys, metric_keys(base))
         if csv_path.exists() and csv_path.stat().st_size > 0:
@@ -172,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sweep: {' | '.join(str(err).splitlines())}", file=sys.stderr)  # one line
         return 2
     todo = [s for s in specs if s.run not in done]
+    compile_notice(chosen)  # once every input is checked: a refusal stays one line
     if backend is None:
         workers = min(args.workers, max(1, len(todo)))
         if workers == 1:
