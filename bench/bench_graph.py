@@ -190,9 +190,12 @@ def main() -> int:
                     args.scenario, single_process=single, t_end=args.t_end, executor_kind=kind,
                     timeout=900.0,
                 )  # fmt: skip
-            n = min(series.t.size, headless.t.size)
+            # compared stamp by stamp: a step the observer lacks must not shift the rest
+            k = np.rint(series.t * scenario.sim.control_rate).astype(np.int64)
+            k = k[k < headless.t.size]
+            n = int(k.size)
             dev = float(
-                np.max(np.hypot(series.x[:n] - headless.x[:n], series.y[:n] - headless.y[:n]))
+                np.max(np.hypot(series.x[:n] - headless.x[k], series.y[:n] - headless.y[k]))
             )
             rate = float(results["steps_per_s"])
             cpu = sampler.per_step("launcher" if single else "sim_node", rate, results["steps"])
