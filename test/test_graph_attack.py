@@ -46,6 +46,17 @@ TOPICS = {"odom": Odometry, "joint_states": JointState, "cmd_vel": TwistStamped,
           "plan": PathMsg}  # fmt: skip
 
 
+def per_step_rejected(logs: Path) -> bool:
+    """Whether fuzzy_node, fcmac_node and sim_node each logged a rejected per-step message."""
+    wanted = {"fuzzy_node": "odom", "fcmac_node": "odom", "sim_node": "wheel_torques_stamped"}
+    for node, topic in wanted.items():
+        log = logs / f"{node}.log"
+        text = log.read_text(encoding="utf-8", errors="replace") if log.is_file() else ""
+        if f"rejected a message on {topic}" not in text:
+            return False
+    return True
+
+
 def garbage(topic: str, state_ns: int, drawn: list[bytes], rng: random.Random) -> list[bytes]:
     """This round's bytes for ``topic``: every kind, the drawn ones, NaN/inf around the state."""
     base = valid_messages().get(topic, valid_messages()["odom"])
@@ -88,19 +99,24 @@ def test_garbage_on_every_topic_moves_nothing(
         rng = random.Random(0)
         sent = 0
         with ros_process(args, domain) as launcher:
-            probe.spin_until(lambda: len(states) > 50, 300.0, "the stepping")
-            # every victim's subscription matched (discovery is slow on a loaded machine)
+            # every victim's subscription matched (discovery is slow on a loaded machine),
+            # the sim's included, so before the run is far along; then the stepping
             probe.spin_until(
                 lambda: all(pubs[t].get_subscription_count() >= n for t, n in VICTIMS.items()),
-                120.0,
+                300.0,
                 "the garbage publishers to match every subscriber",
             )
-            # 4 s of garbage, and on a slow machine on until over 1000 messages (60 s at most)
+            probe.spin_until(lambda: len(states) > 50, 300.0, "the stepping")
+            assert states[-1] < (T_END - 5.0) * 1e9, "the run was nearly over before the attack"
+            # 4 s of garbage, and on a slow machine on until over 1000 messages and until
+            # each node's log shows garbage rejected on a per-step topic (a writer that
+            # counts a reader matched is not yet known to that reader: 60 s at most)
             attack_end = time.monotonic() + 4.0
             while (
                 time.monotonic() < attack_end
-                or (sent <= 1000 and time.monotonic() < attack_end + 60)
-            ) and launcher.popen.poll() is None:
+                or ((sent <= 1000 or not per_step_rejected(tmp / "logs"))
+                    and time.monotonic() < attack_end + 60)
+            ) and launcher.popen.poll() is None:  # fmt: skip
                 for topic, pub in pubs.items():
                     for data in garbage(topic, states[-1], drawn, rng):
                         try:
@@ -127,7 +143,7 @@ def test_garbage_on_every_topic_moves_nothing(
     ]
     for log in [text, *logs]:
         assert "Traceback" not in log, log[-3000:]
-    assert any("rejected a message on odom" in log for log in logs)
+    assert per_step_rejected(tmp / "logs"), "the garbage never reached a node's per-step topic"
     results = json.loads(out.read_text(encoding="utf-8"))
     assert results["steps"] == round(T_END * 1e9 / PERIOD_NS) and results["steps_missing"] == 0
     assert results["t_end_s"] == pytest.approx(T_END)

@@ -268,21 +268,22 @@ print("survived", "stop requested" if sys.argv[1] == "ours" and signals.REQUEST.
 """
 
 
-@pytest.mark.parametrize("handler", ["ours", "python_default"])
-def test_signal_inside_the_executor_teardown(handler: str) -> None:
+def test_signal_inside_the_executor_teardown() -> None:
+    """A SIGINT while the executor's destructor runs Python code: ours only records it.
+
+    Under Python's default handler the same moment raises KeyboardInterrupt inside a
+    pybind11 call and aborts the process ("terminate called after throwing an instance
+    of 'pybind11::error_already_set'", SIGABRT): seen on a quiet machine, but on a
+    loaded one the interrupt may land after the call, so that case is no test of ours.
+    """
     done = subprocess.run(
-        [sys.executable, "-c", TEARDOWN, handler],
+        [sys.executable, "-c", TEARDOWN, "ours"],
         env=ros_env(fresh_domain()), capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     out = done.stdout + done.stderr
-    if handler == "ours":
-        assert done.returncode == 0, out
-        assert "survived stop requested" in out, out
-        assert not any(word in out for word in BAD), out
-    else:  # the failure this guards against, reproduced
-        assert done.returncode == -signal.SIGABRT, out
-        assert "terminate called after throwing an instance of 'pybind11::error_already_set'" in out
-        assert "KeyboardInterrupt" in out
+    assert done.returncode == 0, out
+    assert "survived stop requested" in out, out
+    assert not any(word in out for word in BAD), out
 
 
 def test_helper_records_and_never_raises() -> None:
