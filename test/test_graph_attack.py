@@ -132,7 +132,7 @@ def test_garbage_on_every_topic_moves_nothing(
                 probe.executor.spin_once(timeout_sec=0.05)
             for pub in pubs.values():
                 probe.node.destroy_publisher(pub)
-            deadline = time.monotonic() + 600.0
+            deadline = time.monotonic() + 300.0  # a livelocked run (the xfail) costs this
             while launcher.popen.poll() is None and time.monotonic() < deadline:
                 probe.executor.spin_once(timeout_sec=0.1)
             code = launcher.popen.poll()
