@@ -26,6 +26,7 @@ import signal
 import subprocess
 import threading
 import time
+from array import array
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,7 +67,7 @@ from std_msgs.msg import String
 from test.rosgraph import fresh_domain, python_module, ros_process
 from wmr_tracking.bag import qos as q
 from wmr_tracking.bag.cli import _split_ros_args, play_main, record_main
-from wmr_tracking.bag.player import select_topics
+from wmr_tracking.bag.player import lateness, select_topics
 from wmr_tracking.bag.ros_common import from_rclpy_qos, to_rclpy_qos
 from wmr_tracking.bag.storage import BagReader, BagWriter, MessageDefinition
 
@@ -348,41 +349,70 @@ def play(probe: Probe, *args: str, timeout: float = 120) -> str:
     return output
 
 
+PLAYER_LATENESS = re.compile(r"late by median ([0-9.]+) ms, 95th percentile ([0-9.]+) ms")
+
+
 @pytest.mark.parametrize("rate", [1.0, 2.0])
 def test_replay_keeps_the_recorded_timing(probe: Probe, tmp_path: Path, rate: float) -> None:
     stamps = timing_bag(tmp_path / "bag")
     got = probe.collect(String, "tick")
-    play(
-        probe,
-        str(tmp_path / "bag"),
-        "--rate",
-        str(rate),
-        *WAIT_FOR_SUBSCRIBERS,
-    )
+    with WakeUpLateness() as receiver:
+        out = play(probe, str(tmp_path / "bag"), "--rate", str(rate), *WAIT_FOR_SUBSCRIBERS)
     wait_for(lambda: len(got) == len(stamps), 30, "every message")
     assert [m.data for _, m in got] == [str(i) for i in range(len(stamps))]
+    assert f"published {len(stamps)} messages; late by median" in out, out
+    player_ms = [float(x) for x in PLAYER_LATENESS.findall(out)[-1]]
     recv = np.array([t for t, _ in got], dtype=np.int64)
     expected = (stamps - stamps[0]) / rate
     spacing_ms = np.abs(np.diff(recv) - np.diff(expected)) / 1e6
     # A player that ignored the recorded gaps (10/30/70 ms) would be off by ~27 ms here.
-    # This process stamps what it receives: on a slow or loaded machine its own wake-ups
-    # come late too, measured here as a yardstick (about 0.1 ms on a quiet machine).
-    late_ms = wake_up_lateness_ms()
-    assert np.median(spacing_ms) <= 10.0 + late_ms, (spacing_ms, late_ms)
-    assert np.percentile(spacing_ms, 75) <= 20.0 + 2 * late_ms, (spacing_ms, late_ms)
+    # On a slow or loaded machine (a CPU quota stalls a process for tens of ms) the player
+    # sends late, which it reports, and this process stamps late, measured while it plays
+    # (about 0.1 ms each on a quiet machine). A gap's error takes both ends' lateness.
+    slack_ms = 2 * (player_ms[0] + receiver.p75_ms())
+    assert np.median(spacing_ms) <= 10.0 + slack_ms, (spacing_ms, player_ms, receiver.late_ms)
+    slack75_ms = 2 * (player_ms[1] + receiver.p75_ms())
+    assert np.percentile(spacing_ms, 75) <= 20.0 + slack75_ms, (spacing_ms, player_ms)
     # The wall time per bag time is 1/rate (Theil-Sen: robust to the odd stalled message).
     slope = theil_sen_slope(stamps - stamps[0], recv - recv[0])
     assert slope * rate == pytest.approx(1, abs=0.02)
 
 
-def wake_up_lateness_ms(samples: int = 100, sleep_s: float = 0.01) -> float:
-    """The 75th percentile of how late a ``sleep_s`` sleep wakes this process [ms]."""
-    late = []
-    for _ in range(samples):
-        start = time.monotonic()
-        time.sleep(sleep_s)
-        late.append((time.monotonic() - start - sleep_s) * 1e3)
-    return float(np.percentile(late, 75))
+def test_player_lateness_is_summarized_in_ms() -> None:
+    assert lateness(array("q")) is None
+    late = lateness(array("q", [0, 1_000_000, 2_000_000, 40_000_000]))
+    assert late is not None
+    assert (late.median_ms, late.max_ms) == (1.5, 40.0)
+    assert late.p95_ms == pytest.approx(34.3)
+    assert str(late) == "late by median 1.5 ms, 95th percentile 34.3 ms, max 40.0 ms"
+
+
+class WakeUpLateness:
+    """How late ``sleep_s`` sleeps wake this process [ms], sampled by a thread while in use."""
+
+    def __init__(self, sleep_s: float = 0.01) -> None:
+        self.late_ms: list[float] = []
+        self._sleep_s = sleep_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+
+    def _sample(self) -> None:
+        while not self._stop.is_set():
+            start = time.monotonic()
+            time.sleep(self._sleep_s)
+            self.late_ms.append((time.monotonic() - start - self._sleep_s) * 1e3)
+
+    def __enter__(self) -> WakeUpLateness:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+
+    def p75_ms(self) -> float:
+        """The 75th percentile of the sampled lateness [ms]."""
+        return float(np.percentile(self.late_ms, 75))
 
 
 def theil_sen_slope(x: np.ndarray, y: np.ndarray) -> float:

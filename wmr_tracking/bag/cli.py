@@ -254,7 +254,13 @@ def play_main(argv: Sequence[str] | None = None) -> int:
     from rclpy.context import Context
     from rclpy.executors import ExternalShutdownException
 
-    from wmr_tracking.bag.player import BagPlayer, PlayError, PlayOptions, select_topics
+    from wmr_tracking.bag.player import (
+        BagPlayer,
+        PlayError,
+        PlayOptions,
+        lateness,
+        select_topics,
+    )
     from wmr_tracking.bag.storage import BagError, BagReader
 
     def warn(text: str) -> None:
@@ -295,7 +301,9 @@ def play_main(argv: Sequence[str] | None = None) -> int:
             if player is not None:
                 player.destroy_node()  # type: ignore[no-untyped-call, unused-ignore]
             context.try_shutdown()
-    print(f"{parser.prog}: published {published} messages", file=sys.stderr)
+    late = lateness(player.lateness_ns) if player is not None else None
+    timing = f"; {late}" if late is not None else ""
+    print(f"{parser.prog}: published {published} messages{timing}", file=sys.stderr)
     return 0
 
 

@@ -12,10 +12,12 @@ unless the bag's own ``/clock`` is played: then that is the only clock (one info
 from __future__ import annotations
 
 import time
+from array import array
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -112,6 +114,8 @@ class BagPlayer(Node):
         self._options = options
         self.published = 0
         """Messages published so far (``/clock`` not counted)."""
+        self.lateness_ns = array("q")
+        """How late each published message went out against its schedule [ns]."""
         if classes is None:
             classes = select_topics(reader, options.topics, self.log.warning)
         self._publishers_by_topic: dict[str, Any] = {}
@@ -193,6 +197,7 @@ class BagPlayer(Node):
                 if not _sleep_until(due, should_stop):
                     return self.published
                 self._publishers_by_topic[msg.topic].publish(msg.data)
+                self.lateness_ns.append(time.monotonic_ns() - due)
                 self.published += 1
                 last_bag_ns = msg.timestamp_ns
             self._publish_clock(last_bag_ns)
@@ -208,6 +213,29 @@ class BagPlayer(Node):
             left = deadline - time.monotonic()
             if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9))):
                 self.log.warning(f"{topic}: not every subscriber acknowledged the last messages")
+
+
+@dataclass(frozen=True)
+class Lateness:
+    """How late the messages went out against the bag's timing [ms]."""
+
+    median_ms: float
+    p95_ms: float
+    max_ms: float
+
+    def __str__(self) -> str:
+        return (
+            f"late by median {self.median_ms:.1f} ms, 95th percentile {self.p95_ms:.1f} ms, "
+            f"max {self.max_ms:.1f} ms"
+        )
+
+
+def lateness(lateness_ns: array[int]) -> Lateness | None:
+    """Summarize per-message lateness [ns]; None if nothing was published."""
+    if not lateness_ns:
+        return None
+    ms = np.frombuffer(lateness_ns, dtype=np.int64) / 1e6
+    return Lateness(float(np.median(ms)), float(np.percentile(ms, 95)), float(np.max(ms)))
 
 
 def _sleep_until(deadline_ns: int, should_stop: Callable[[], bool]) -> bool:
