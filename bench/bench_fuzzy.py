@@ -29,8 +29,8 @@ if str(ROOT) not in sys.path:
 import numpy as np  # noqa: E402
 
 from test.fuzzy_oracle import build_simpful, sample_inputs, simpful_infer  # noqa: E402
+from wmr_common.config import config_dir, load_yaml  # noqa: E402
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig  # noqa: E402
-from wmr_tracking.config import config_dir, load_yaml  # noqa: E402
 
 TARGET_US = 5.0
 TARGET_RATIO = 500.0

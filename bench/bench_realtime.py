@@ -38,7 +38,8 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_tracking.composition import load_scenario, resolve_scenario
+from wmr_common.scenario import resolve_scenario
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run as run_headless
 from wmr_tracking.launcher import (
     NODES,
@@ -117,8 +118,8 @@ def main() -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from wmr_common.cdr import stamp_ns
     from wmr_tracking.observer import Observer
-    from wmr_tracking.ros.cdr import stamp_ns
 
     work = Path(tempfile.mkdtemp(prefix="wmr-bench-rt-"))
     scenario_path = scenario_at(args.scenario, args.rate, work)

@@ -34,9 +34,9 @@ from pathlib import Path
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
+from wmr_common import cdr
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
-from wmr_tracking.ros import cdr
 
 TOPICS = ("/odom", "/joint_states", "/cmd_vel", "/wheel_torques_stamped")
 JOINTS = ("left_wheel_joint", "right_wheel_joint")
@@ -94,9 +94,9 @@ def recorder_rate(n: int, directory: Path) -> tuple[float, float, str]:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
+    from wmr_ros.qos import STATE_QOS
     from wmr_tracking.bag.recorder import PROGRESS_QOS, PROGRESS_TOPIC
     from wmr_tracking.launcher import child_environment, resolve_executable
-    from wmr_tracking.ros.qos import STATE_QOS
 
     context = Context()
     rclpy.init(context=context)

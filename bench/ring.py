@@ -5,7 +5,7 @@
 Node 0 publishes an Odometry stamped k, node 1 answers it with a JointState, node 2
 with a TwistStamped, node 3 with a JointState, and node 0 steps to k+1 on that answer:
 the graph's message types and lockstep, serialized as the graph's nodes do it
-(``wmr_tracking.ros.cdr``, raw subscriptions), with nothing computed and no other
+(``wmr_common.cdr``, raw subscriptions), with nothing computed and no other
 topic: what rclpy and the DDS cost per step. Each
 node is one process (``--node I``), or all four share one executor (``--all``); node 0
 prints ``steps_per_s <value>``, measured from the 100th step to the last.
@@ -27,8 +27,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 from sensor_msgs.msg import JointState
 
-from wmr_tracking.ros import cdr
-from wmr_tracking.ros.node_main import localhost_default, make_executor
+from wmr_common import cdr
+from wmr_ros.node_main import localhost_default, make_executor
 
 QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)  # type: ignore[no-untyped-call]
 TOPICS = ("ring/odom", "ring/joints", "ring/cmd", "ring/torques")

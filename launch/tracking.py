@@ -2,7 +2,7 @@
 """Launch the wmr_tracking graph for a scenario (plain Python; see wmr_tracking.launcher)."""
 
 # First, before rclpy is imported: SIGINT and SIGTERM only ask the launcher to stop.
-from wmr_tracking.signals import run_entry_point
+from wmr_common.signals import run_entry_point
 
 if __name__ == "__main__":
     run_entry_point("wmr_tracking.launcher")

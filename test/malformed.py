@@ -12,7 +12,7 @@ import random
 import struct
 from collections.abc import Callable
 
-from wmr_tracking.ros import cdr
+from wmr_common import cdr
 
 HEADER = b"\x00\x01\x00\x00"
 

@@ -31,18 +31,18 @@ from std_msgs.msg import String
 
 from test.rosgraph import fresh_domain
 from test.test_nodes import MS, WARN, FcmacRig, Harness, params
+from wmr_common.config import load_yaml
 from wmr_common.fields import FieldDoc
 from wmr_planner import node as planner_node
 from wmr_planner.node import PlannerNode
+from wmr_ros import msgs
+from wmr_ros.params import ConfigError, from_parameter_value
 from wmr_sim.node import SimNode
 from wmr_tracking import launcher, scenario
 from wmr_tracking.bag import qos as q
 from wmr_tracking.bag.player import BagPlayer, PlayOptions
 from wmr_tracking.bag.storage import BagReader, BagWriter
 from wmr_tracking.composition import load_scenario
-from wmr_tracking.config import load_yaml
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.params import ConfigError, from_parameter_value
 
 INFO = int(Log.INFO)
 JOINTS = ("left_wheel_joint", "right_wheel_joint")
@@ -391,7 +391,7 @@ FOUR = [0.0, 0.0, 4.0, 2.0, 8.0, 0.0, 12.0, 2.0]
 def test_waypoints_parameter_takes_any_number(harness: Harness) -> None:
     from nav_msgs.msg import Path as PathMsg
 
-    from wmr_tracking.ros.qos import PLAN_QOS
+    from wmr_ros.qos import PLAN_QOS
 
     plans = harness.collect(PathMsg, "plan", PLAN_QOS)
     node: PlannerNode = harness.add(

@@ -27,6 +27,8 @@ from rclpy.executors import SingleThreadedExecutor
 from test import recorded as rec
 from test.rosgraph import fresh_domain, ros_process
 from wmr_common.convert import time_to_ns
+from wmr_common.scenario import resolve_scenario
+from wmr_ros.qos import STATE_QOS
 from wmr_tracking.bag.series import (
     RUN_INFO_TOPIC,
     RunBagError,
@@ -35,10 +37,9 @@ from wmr_tracking.bag.series import (
     run_info_json,
 )
 from wmr_tracking.bag.storage import BagReadError, BagWriter
-from wmr_tracking.composition import load_scenario, resolve_scenario
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.launcher import node_parameters, resolve_executable, ros_args
-from wmr_tracking.ros.qos import STATE_QOS
 
 T_END = 1.0
 E_EVERY = 10  # the FCMAC node publishes its diagnostics every 10 steps (config/nodes.yaml)

@@ -32,6 +32,8 @@ import pytest
 from test import recorded as rec
 from test.rosgraph import fresh_domain, ros_env
 from test.test_plots import assert_png
+from wmr_common import cdr
+from wmr_common.node_record import NODE_CONFIG_PREFIX, config_fields
 from wmr_sim.status import SIM_STATUS_TOPIC
 from wmr_tracking import plots
 from wmr_tracking.bag.plot_cli import main as plot_main
@@ -41,8 +43,6 @@ from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.launcher import run_graph
 from wmr_tracking.metrics import format_table, tracking_metrics
-from wmr_tracking.node_record import NODE_CONFIG_PREFIX, config_fields
-from wmr_tracking.ros import cdr
 from wmr_tracking.series import TrackingSeries
 
 pytestmark = pytest.mark.graph

@@ -38,9 +38,10 @@ from test.test_nodes import (
 from wmr_fcmac.baselines import Ctc, CtcState, Pi, PiState, dynamic_controller, state_weight_norms
 from wmr_fcmac.controller import Fcmac, FcmacConfig, Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
+from wmr_fuzzy.rule_tables import rule_table
 from wmr_planner.reference import published_plan
 from wmr_sim.dynamics import Integrator, RobotModel, acceleration_offset
-from wmr_tracking.composition import load_scenario, rule_table
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.overrides import scenario_with
 from wmr_tracking.scenario import run_metrics

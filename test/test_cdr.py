@@ -17,7 +17,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from test.malformed import KINDS, non_finite_messages, valid_messages
-from wmr_tracking.ros import cdr, msgs
+from wmr_common import cdr
+from wmr_ros import msgs
 from wmr_tracking.series import RunTables
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)

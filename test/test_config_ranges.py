@@ -29,13 +29,13 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from wmr_common.config import build, config_dir, load_yaml
 from wmr_common.fields import FieldDoc, field_doc
+from wmr_ros.params import ConfigParameters, to_parameter_value
 from wmr_tracking.bag.plot_cli import PlotError, scenario_of
 from wmr_tracking.bag.series import RecordedRun, RunInfo, run_info_json
 from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario
-from wmr_tracking.config import build, config_dir, load_yaml
 from wmr_tracking.nodes import node_configs
-from wmr_tracking.ros.params import ConfigParameters, to_parameter_value
 
 
 def _configs() -> list[tuple[str, Any]]:

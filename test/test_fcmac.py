@@ -23,6 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import softmax
 
+from wmr_common.config import load_component
 from wmr_fcmac.controller import (
     N_FIELDS,
     Fcmac,
@@ -43,7 +44,6 @@ from wmr_sim.dynamics import (
     RobotModel,
     plant_rhs,
 )
-from wmr_tracking.config import load_component
 
 FloatArray = npt.NDArray[np.float64]
 Pair = tuple[float, float]

@@ -24,6 +24,7 @@ from test.fuzzy_oracle import (
     sample_inputs,
     simpful_infer,
 )
+from wmr_common.config import config_dir, load_yaml
 from wmr_common.convert import wrap_angle
 from wmr_fuzzy.compensator import (
     DOMAINS,
@@ -33,7 +34,6 @@ from wmr_fuzzy.compensator import (
     membership,
     posture_error,
 )
-from wmr_tracking.config import config_dir, load_yaml
 
 INF = math.inf
 MIRROR = {"PB": "NB", "PM": "NM", "PS": "NS", "ZE": "ZE", "NS": "PS", "NM": "PM", "NB": "PB"}

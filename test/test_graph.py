@@ -32,12 +32,12 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from test.rosgraph import RosProcess, fresh_domain, ros_process
+from wmr_planner.plan_topic import PlanHolder
+from wmr_ros import msgs
+from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args, run_graph
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
-from wmr_tracking.ros.reference import PlanHolder
 from wmr_tracking.scenario import run_metrics
 
 pytestmark = pytest.mark.graph

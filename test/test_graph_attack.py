@@ -28,10 +28,10 @@ from std_msgs.msg import Float64MultiArray
 from test.malformed import KINDS, non_finite_messages, valid_messages
 from test.rosgraph import fresh_domain, ros_process
 from test.test_graph import Probe
+from wmr_common import cdr
+from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
-from wmr_tracking.ros import cdr
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.scenario import run_metrics
 
 LAUNCHER = Path(__file__).resolve().parents[1] / "launch" / "tracking.py"

@@ -30,12 +30,12 @@ from rclpy.publisher import Publisher
 from std_msgs.msg import String
 
 from test.rosgraph import RosProcess, fresh_domain, ros_process
+from wmr_ros import msgs
+from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.bag.storage import BagReader
 from wmr_tracking.launcher import resolve_executable
 from wmr_tracking.observer import OBSERVER_DEPTH, Observer
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 
 STEPS = 3000
 PERIOD_NS = 5_000_000
@@ -124,7 +124,7 @@ def test_a_reader_holds_at_most_5000_whatever_its_depth(context: Context) -> Non
 
     A depth of 100,000 keeps only the newest 5,000 states of a 7,000-state burst not taken
     in time, so a reader that must keep everything (the recorder) has the sim wait for it
-    (``recorder_window``) and takes its queue in batches (``wmr_tracking.ros.take``).
+    (``recorder_window``) and takes its queue in batches (``wmr_ros.take``).
     """
     steps = 7000
     observer = burst(context, 100_000, steps)

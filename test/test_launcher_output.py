@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from test.rosgraph import fresh_domain, ros_env, ros_process
-from wmr_tracking import signals
+from wmr_common import signals
 from wmr_tracking.launcher import Progress, format_progress, progress_stream
 
 REPO = Path(__file__).resolve().parents[1]

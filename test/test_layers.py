@@ -1,19 +1,26 @@
 """The layers: the registry of nodes matches the nodes, and the cores run without rclpy.
 
 ``make lint`` checks the import contracts statically (import-linter, pyproject.toml);
-here the registry is checked against the node modules and scripts, and a fresh
-interpreter imports every module below the ROS glue without loading rclpy.
+here the contracts' module lists are checked complete, the registry against the node
+modules and scripts, and fresh interpreters import every module below the ROS glue
+without loading rclpy, and each node without the packages it does not run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import pkgutil
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
+import pytest
+
+from wmr_common.config import node_parameter_names
+from wmr_ros.params import _is_exposed
 from wmr_tracking.composition import Scenario
 from wmr_tracking.launcher import NODES as LAUNCHED
 from wmr_tracking.nodes import NAMES, NODES, node_configs
@@ -68,6 +75,66 @@ def test_the_cores_the_registry_and_the_headless_runner_load_no_rclpy() -> None:
     )
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "[]\n"
+
+
+CORES = ("wmr_planner", "wmr_fuzzy", "wmr_fcmac", "wmr_sim")
+ROS_SIDE = {"wmr_planner.node", "wmr_planner.plan_topic", "wmr_fuzzy.node", "wmr_fcmac.node",
+            "wmr_sim.node"}  # fmt: skip
+ROS_APPS = ("wmr_tracking.launcher", "wmr_tracking.observer", "wmr_tracking.bag")
+
+
+def contracts() -> dict[str, dict[str, object]]:
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    return {c["name"]: c for c in data["tool"]["importlinter"]["contracts"]}
+
+
+def submodules(package: str) -> list[str]:
+    path = ROOT / package.replace(".", "/")
+    return [f"{package}.{m.name}" for m in pkgutil.iter_modules([str(path)])]
+
+
+def test_the_contracts_name_every_module_and_hold_without_exceptions() -> None:
+    named = contracts()
+    assert all("ignore_imports" not in c for c in named.values())
+    pure = set(
+        named["the cores' maths imports no ROS, plotting, numba nor their nodes"]["source_modules"]
+    )  # type: ignore[call-overload]
+    core_modules = {m for core in CORES for m in submodules(core)}
+    assert core_modules - ROS_SIDE <= pure, sorted(core_modules - ROS_SIDE - pure)
+    assert not pure & ROS_SIDE
+    offline = set(named["the offline half of wmr_tracking imports no rclpy"]["source_modules"])  # type: ignore[call-overload]
+    tracking = set(submodules("wmr_tracking"))
+    assert tracking - set(ROS_APPS) == offline, sorted(tracking ^ offline)
+
+
+def test_the_parameter_names_read_from_config_are_the_config_fields() -> None:
+    from_fields: dict[str, str] = {}
+    for name, configs in node_configs():
+        for cfg in configs:
+            for f in dataclasses.fields(cfg):
+                if _is_exposed(getattr(cfg, f.name)):
+                    from_fields.setdefault(f.name, name)
+    assert node_parameter_names() == from_fields
+
+
+@pytest.mark.parametrize(
+    ("node", "absent"),
+    [
+        ("wmr_planner.node", ("wmr_fuzzy", "wmr_fcmac", "wmr_sim", "wmr_tracking")),
+        ("wmr_fuzzy.node", ("wmr_fcmac", "wmr_tracking", "wmr_planner.node")),
+        ("wmr_fcmac.node", ("wmr_fuzzy", "wmr_tracking", "wmr_planner.node", "wmr_sim.node")),
+        ("wmr_sim.node", ("wmr_planner", "wmr_fuzzy", "wmr_fcmac", "wmr_tracking")),
+    ],
+)
+def test_a_node_loads_only_the_packages_it_runs(node: str, absent: tuple[str, ...]) -> None:
+    code = (
+        f"import sys, {node}\nprint(sorted(m for m in sys.modules if m.startswith({absent!r})))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout == "[]\n"

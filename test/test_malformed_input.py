@@ -18,10 +18,10 @@ from sensor_msgs.msg import JointState
 
 from test.malformed import KINDS, non_finite_messages, valid_messages
 from test.test_nodes import ERROR, MS, FcmacRig, FuzzyRig, Harness, line_plan, params, path_msg
+from wmr_common import cdr
+from wmr_ros.guard import Rejections, StampGate
 from wmr_sim.node import SimNode
 from wmr_tracking.observer import Observer
-from wmr_tracking.ros import cdr
-from wmr_tracking.ros.guard import Rejections, StampGate
 
 TYPES = {"odom": Odometry, "joint_states": JointState, "cmd_vel": TwistStamped,
          "wheel_torques_stamped": JointState}  # fmt: skip

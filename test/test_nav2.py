@@ -21,12 +21,13 @@ from rclpy.parameter import Parameter
 from test.test_nodes import ERROR, WARN, Harness, line_plan, params
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
+from wmr_planner.plan_topic import plan_to_path
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_planner.untimed import fit_path, is_untimed, polyline_distance, time_untimed
+from wmr_ros import msgs
+from wmr_ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS
 from wmr_sim.node import SimNode
 from wmr_tracking.composition import load_scenario
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS
 
 # planner_server's create_publisher<Path>("plan", 1): reliable, volatile, depth 1 (as
 # `ros2 topic pub`); planner_node's: reliable, transient_local, depth 1
@@ -54,7 +55,7 @@ def nav2_path(stamp_ns: int = 0) -> PathMsg:
     """The polyline as a nav_msgs/Path with every pose stamped ``stamp_ns`` (0: unstamped)."""
     px, py, th = nav2_polyline()
     plan = PublishedPlan(np.full(px.size, stamp_ns, dtype=np.int64), px, py, th)
-    return msgs.plan_to_path(plan, "map")
+    return plan_to_path(plan, "map")
 
 
 def untimed_plan(stamp_ns: int = 0) -> PublishedPlan:
@@ -134,7 +135,7 @@ def test_partly_timed_path_is_rejected(stamps: list[int], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         time_untimed(plan, PLANNER, 0)
     with pytest.raises(ValueError, match="pose stamps must strictly increase"):
-        plan_from_poses(msgs.plan_to_path(plan, "map").poses, untimed=True)
+        plan_from_poses(plan_to_path(plan, "map").poses, untimed=True)
 
 
 def test_untimed_path_needs_six_distinct_poses() -> None:
@@ -199,7 +200,7 @@ def test_plan_taken_once_from_either_publisher(harness: Harness, qos: str) -> No
 
 def test_latched_plan_published_before_the_nodes_start(harness: Harness) -> None:
     pub = harness.publisher(PathMsg, "plan", PLAN_QOS)
-    pub.publish(msgs.plan_to_path(line_plan(), "odom"))
+    pub.publish(plan_to_path(line_plan(), "odom"))
     harness.spin_for(0.1)
     nodes = plan_nodes(harness)
     harness.spin_until(lambda: taken(*nodes) == [1, 1], "both nodes to get the latched plan")
@@ -214,7 +215,7 @@ def test_volatile_plan_in_odom_is_followed_by_fuzzy(harness: Harness) -> None:
     pub = harness.publisher(PathMsg, "plan", NAV2_QOS)
     odom_pub = harness.publisher(Odometry, "odom")
     harness.matched(pub, odom_pub)
-    pub.publish(msgs.plan_to_path(line_plan(), "odom"))
+    pub.publish(plan_to_path(line_plan(), "odom"))
     harness.spin_until(lambda: fuzzy.plan.plans_received == 1, "the plan")
     odom_pub.publish(msgs.odometry(0, "odom", "base_link", (0.0, 0.01, 0.0), (0.0, 0.0)))
     harness.spin_until(lambda: len(cmd) == 1, "cmd_vel")

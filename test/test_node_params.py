@@ -20,13 +20,13 @@ from std_msgs.msg import String
 from test.rosgraph import fresh_domain, ros_env
 from test.test_bad_input import drive_sim
 from test.test_nodes import MS, Harness, params
+from wmr_common.node_record import NodeConfig
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.node import PlannerNode
+from wmr_ros.params import ConfigError
+from wmr_ros.qos import PLAN_QOS
 from wmr_sim.node import SimNode
-from wmr_tracking.node_record import NodeConfig
-from wmr_tracking.ros.params import ConfigError
-from wmr_tracking.ros.qos import PLAN_QOS
 
 # ---- a misspelt parameter is refused at start ---------------------------------------------
 

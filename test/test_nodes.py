@@ -37,12 +37,13 @@ from wmr_fcmac.node import MAX_STEP_S, POLL_AFTER_S, FcmacNode
 from wmr_fuzzy.compensator import FuzzyCompensator
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.node import PlannerNode
+from wmr_planner.plan_topic import path_to_plan, plan_to_path
 from wmr_planner.reference import PublishedPlan
+from wmr_ros import msgs
+from wmr_ros.qos import PLAN_QOS
 from wmr_sim.dynamics import RobotModel
 from wmr_sim.node import SimNode
 from wmr_tracking.composition import load_scenario
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS
 
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ROSOUT_QOS = QoSProfile(
@@ -143,7 +144,7 @@ def line_plan(heading: float = 0.0, origin: tuple[float, float] = (0.0, 0.0)) ->
 
 
 def path_msg(plan: PublishedPlan) -> PathMsg:
-    return msgs.plan_to_path(plan, "odom")
+    return plan_to_path(plan, "odom")
 
 
 def odom(ns: int, x: float, y: float, theta: float, v: float = 0.0, w: float = 0.0) -> Odometry:
@@ -164,7 +165,7 @@ def stamps(messages: list[Any]) -> list[int]:
 
 def expected_cmd(path: PathMsg, ns: int, pose: tuple[float, float, float]) -> tuple[float, float]:
     """u_c of the fuzzy compensator for ``pose`` against the reference of ``path`` at ``ns``."""
-    r = msgs.path_to_plan(path).reference().evaluate(ns / 1e9)
+    r = path_to_plan(path).reference().evaluate(ns / 1e9)
     v_c, w_c, *_ = FuzzyCompensator(DEFAULTS.fuzzy).compensate(
         pose,
         (float(r.x[0]), float(r.y[0]), float(r.theta[0])),
@@ -624,7 +625,7 @@ def test_planner_parameter_changes(harness: Harness) -> None:
     assert result.successful, result.reason
     harness.spin_until(lambda: len(plans) == 2, "the new plan")
     assert span(plans[1]) > span(plans[0]) * 1.1  # slower, so longer
-    ref = msgs.path_to_plan(plans[1]).reference()
+    ref = path_to_plan(plans[1]).reference()
     speed = ref.evaluate(np.linspace(ref.t0, ref.t1, 2000)).v
     assert speed.max() == pytest.approx(0.4, abs=0.01)
     result = planner.set_parameters([Parameter("frame_id", value="map")])[0]

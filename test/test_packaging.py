@@ -105,8 +105,8 @@ def test_each_installed_executable_answers_help_without_the_venv(name: str) -> N
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.startswith(f"usage: {name} "), done.stdout
     if name in NODES:
+        from wmr_ros.params import parameter_table
         from wmr_tracking.nodes import node_configs
-        from wmr_tracking.ros.params import parameter_table
 
         # the parameters of docs/parameters.md, every one
         tables = "\n".join(parameter_table(type(c), c) for c in dict(node_configs())[name])
@@ -119,15 +119,15 @@ def test_each_installed_executable_answers_help_without_the_venv(name: str) -> N
 
 
 def test_node_help_shows_default_unit_range_and_description() -> None:
-    from wmr_tracking.ros.params import node_help
+    from wmr_ros.params import node_help
+    from wmr_tracking.composition import load_scenario
 
-    text = node_help("sim_node", "sim_node: integrates the robot.\n\nMore.")
+    summary = "sim_node: integrates the robot.\n\nMore."
+    text = node_help("sim_node", [load_scenario(None).sim], summary)
     assert text.startswith("usage: sim_node [-h] [--ros-args ")
     assert "\nsim_node: integrates the robot.\n" in text and "More." not in text
     assert "\n  control_rate = 1000.0  [Hz]  in [1.0, 100000.0]  read-only\n" in text
     assert "\n      control steps per second\n" in text
-    with pytest.raises(KeyError, match="no_node"):
-        node_help("no_node")
 
 
 @pytest.mark.parametrize(
@@ -142,7 +142,7 @@ def test_node_help_shows_default_unit_range_and_description() -> None:
     ],
 )
 def test_help_is_asked_only_before_ros_args(argv: list[str], asked: bool) -> None:
-    from wmr_tracking.ros.params import help_requested
+    from wmr_ros.params import help_requested
 
     assert help_requested(argv) is asked
 

@@ -20,14 +20,14 @@ from wmr_common.convert import (
 )
 from wmr_common.fields import FieldDoc, check_ranges, spec
 from wmr_fcmac.controller import FcmacConfig
-from wmr_tracking.composition import load_scenario
-from wmr_tracking.ros.params import (
+from wmr_ros.params import (
     ConfigError,
     descriptor,
     from_parameter_value,
     parameter_table,
     to_parameter_value,
 )
+from wmr_tracking.composition import load_scenario
 
 DOC = FieldDoc("a gain", "1/s", low=0.0, high=10.0)
 

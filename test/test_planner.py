@@ -15,8 +15,8 @@ from scipy.integrate import quad
 from scipy.interpolate import BSpline
 from scipy.linalg import null_space
 
+from wmr_common.config import build, load_component, load_yaml
 from wmr_planner.spline import PlannerConfig, SplinePath, plan_path
-from wmr_tracking.config import build, load_component, load_yaml
 
 FloatArray = npt.NDArray[np.float64]
 CONFIG = Path(__file__).resolve().parents[1] / "config"

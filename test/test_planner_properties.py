@@ -10,9 +10,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wmr_common.config import load_component
 from wmr_planner.spline import PlannerConfig, plan_path
 from wmr_planner.timing import SpeedProfile, TimedPath, plan
-from wmr_tracking.config import load_component
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 KAPPA_MAX = 8.0

@@ -14,9 +14,9 @@ import pytest
 from scipy.integrate import cumulative_simpson, quad
 from scipy.optimize import brentq
 
+from wmr_common.config import load_component
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.timing import SpeedProfile, TimedPath, TrajectorySample, plan, sample
-from wmr_tracking.config import load_component
 
 FloatArray = npt.NDArray[np.float64]
 CONFIG = Path(__file__).resolve().parents[1] / "config"

@@ -13,9 +13,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wmr_common.config import build, config_dir, load_component, load_yaml, merged
+from wmr_common.scenario import resolve_scenario
 from wmr_tracking import scenario as cli
-from wmr_tracking.composition import load_scenario, resolve_scenario
-from wmr_tracking.config import build, config_dir, load_component, load_yaml, merged
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import CONVERGED_M, time_to_converge
 from wmr_tracking.progress import ProgressBar

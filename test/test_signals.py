@@ -6,7 +6,7 @@ construction, its spinning, or with a second signal during its shutdown), and
 restarted; so are the recorder, the player and the launcher. Every exit must be 0 with
 no ``Aborted``, ``terminate called`` or ``Traceback`` in the output. Processes start
 with both signals blocked, as the launcher starts its children (see
-``wmr_tracking.signals``), so that moments inside the interpreter's own start-up count
+``wmr_common.signals``), so that moments inside the interpreter's own start-up count
 too. Every process is bounded in time and reaped (``RosProcess.stop``), also on failure.
 
 The executables are the installed ones: ``make install`` must be current.
@@ -28,7 +28,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from test.recorded import odometry
 from test.rosgraph import RosProcess, fresh_domain, ros_env
-from wmr_tracking import signals
+from wmr_common import signals
 from wmr_tracking.bag.storage import BagWriter
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args
 
@@ -238,7 +238,7 @@ def test_recorder_player_and_launcher_stop_cleanly_at_any_moment(tmp_path: Path)
 TEARDOWN = """
 import gc, os, signal, sys
 if sys.argv[1] == "ours":
-    from wmr_tracking import signals
+    from wmr_common import signals
     signals.install()
 import rclpy
 import rclpy.service

@@ -22,6 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from wmr_common.config import load_component
 from wmr_common.fields import field_doc
 from wmr_sim.dynamics import (
     DisturbanceStream,
@@ -36,7 +37,6 @@ from wmr_sim.dynamics import (
     plant_rhs,
     wheel_centres,
 )
-from wmr_tracking.config import load_component
 
 FloatArray = npt.NDArray[np.float64]
 Vec7 = tuple[float, float, float, float, float, float, float]

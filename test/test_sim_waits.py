@@ -13,10 +13,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from test.test_nodes import JOINTS, MS, WARN, FcmacRig, Harness, params, torque_of
+from wmr_ros import msgs
+from wmr_ros.qos import PLAN_QOS
 from wmr_sim.node import RECORDER_PROGRESS_TOPIC, SimNode
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.qos import PLAN_QOS
 
 
 def efforts(states: list[JointState]) -> dict[int, tuple[float, ...]]:

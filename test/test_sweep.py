@@ -20,7 +20,7 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from wmr_tracking.config import config_dir, load_yaml
+from wmr_common.config import config_dir, load_yaml
 from wmr_tracking.overrides import apply_overrides, metrics_row, scenario_source
 from wmr_tracking.sweep import cli, engine, figures, results, summary
 from wmr_tracking.sweep.spec import expand, parse_sweep, run_id
@@ -474,7 +474,7 @@ def test_the_example_sweep_file_builds_every_run() -> None:
 def test_the_yaml_cache_parses_each_file_once_and_hands_out_copies(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from wmr_tracking import config
+    from wmr_common import config
 
     path = tmp_path / "c.yaml"
     path.write_text("a: [1, 2]\n")

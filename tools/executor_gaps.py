@@ -48,7 +48,7 @@ def child(role: str, executor_kind: str, loop: str, rate: float, duration: float
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int64
 
-    from wmr_tracking.ros.node_main import make_executor
+    from wmr_ros.node_main import make_executor
 
     context = Context()
     rclpy.init(args=[], context=context)

@@ -9,8 +9,8 @@ table from the config dataclass's field documentation, with the defaults of
 
 from __future__ import annotations
 
+from wmr_ros.params import parameter_table
 from wmr_tracking.nodes import node_configs
-from wmr_tracking.ros.params import parameter_table
 
 HEADER = """# Parameters
 

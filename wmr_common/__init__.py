@@ -1,4 +1,4 @@
-"""Pure helpers every layer shares: config checks, field docs, conversions, JSON documents.
+"""What every layer shares: config and scenario files, checks, conversions, CDR, signals.
 
-The bottom layer: it imports nothing of this project, nor rclpy.
+The bottom layer: it imports nothing else of this project, nor rclpy.
 """

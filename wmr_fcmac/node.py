@@ -20,7 +20,7 @@ Diagnostics, every ``diagnostics_every`` steps (all geometry_msgs/Vector3Stamped
 ``fcmac/error_theta`` (x = e, y = ė, z = eᵀPb for φ1 and θ).
 
 Bad input: a message that does not parse strictly, holds a non-finite value or lacks the
-joint, or is stamped outside the window of ``wmr_tracking.ros.guard`` (off the control
+joint, or is stamped outside the window of ``wmr_ros.guard`` (off the control
 grid, or more than ``STAMP_WINDOW_S`` ahead of the last answered state) is rejected:
 counted in ``rejected_messages`` by topic, logged (throttled), and it answers nothing (the
 state it claims is answered when its valid messages come; a lockstep sim waits for them).
@@ -50,26 +50,28 @@ from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from wmr_common import cdr
+from wmr_common.config import load_component, node_options
 from wmr_common.convert import unwrap_towards
 from wmr_fcmac.baselines import dynamic_controller, state_weight_norms
 from wmr_fcmac.controller import FcmacConfig, Observation, PlanPoint, StepInfo
 from wmr_fcmac.options import FcmacNodeOptions
-from wmr_sim.dynamics import RobotModel
-from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
-from wmr_tracking.nodes import node_options
-from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.guard import Rejections, StampGate
-from wmr_tracking.ros.node_config import ConfigRecord
-from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import (
+from wmr_planner.plan_topic import PlanHolder, subscribe_plan, timed_plan_publisher
+from wmr_planner.spline import PlannerConfig
+from wmr_ros import msgs
+from wmr_ros.guard import Rejections, StampGate
+from wmr_ros.node_config import ConfigRecord
+from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
+from wmr_ros.params import (
     ConfigParameters,
     help_requested,
     node_help,
     refuse_unknown_parameters,
 )
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
-from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
-from wmr_tracking.ros.take import take_queued
+from wmr_ros.qos import PLAN_QOS, STATE_QOS
+from wmr_ros.take import take_queued
+from wmr_sim.dynamics import RobotConfig, RobotModel, SimConfig
+from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 
 # The inputs keep the per-step depth, as every other per-step reader does. With depth 1,
 # a flood of garbage on these topics left the readers receiving nothing from the sim for
@@ -98,9 +100,13 @@ class FcmacNode(Node):
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("fcmac_node", context=context, **kwargs)  # type: ignore[arg-type]
         scenario = declared_scenario(self)
-        self.model = RobotModel.from_config(scenario.robot)
-        self.period_ns = scenario.sim.period_ns
-        self._fcmac = ConfigParameters(self, scenario.fcmac, self._on_fcmac_change)
+        robot_cfg = scenario_config(scenario, RobotConfig, "robot")
+        sim_cfg = scenario_config(scenario, SimConfig, "sim")
+        fcmac_cfg = scenario_config(scenario, FcmacConfig, "fcmac")
+        planner_cfg = scenario_config(scenario, PlannerConfig, "planner")
+        self.model = RobotModel.from_config(robot_cfg)
+        self.period_ns = sim_cfg.period_ns
+        self._fcmac = ConfigParameters(self, fcmac_cfg, self._on_fcmac_change)
         self._options = ConfigParameters(
             self, node_options(FcmacNodeOptions, "fcmac_node"), self._on_options_change
         )
@@ -110,7 +116,7 @@ class FcmacNode(Node):
         self.plan = PlanHolder(
             self.get_logger(),
             self.period_ns,
-            scenario.planner,
+            planner_cfg,
             lambda: self.get_clock().now().nanoseconds,
             frames=self._options.config.plan_frames,
             on_timed=timed_plan_publisher(self),
@@ -142,7 +148,7 @@ class FcmacNode(Node):
         self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
         self.sim_status: SimStatus | None = None
         self.create_subscription(String, SIM_STATUS_TOPIC, self._on_sim_status, PLAN_QOS)
-        # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
+        # per-step topics travel serialized (wmr_common.cdr): a few µs instead of 15-65
         self._inputs: list[tuple[Subscription, Callable[[Any], None]]] = [
             (self.create_subscription(Odometry, "odom", self._on_odom, INPUT_QOS, raw=True),
              self._on_odom),
@@ -166,7 +172,7 @@ class FcmacNode(Node):
             scenario.name,
             lambda: {
                 "fcmac": self._fcmac.config,
-                "robot": scenario.robot,
+                "robot": robot_cfg,
                 "fcmac_node": self._options.config,
             },
         )
@@ -369,7 +375,11 @@ class FcmacNode(Node):
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking fcmac_node``."""
     if help_requested(argv):
-        print(node_help("fcmac_node", __doc__))
+        defaults = [
+            load_component(FcmacConfig, "fcmac"),
+            node_options(FcmacNodeOptions, "fcmac_node"),
+        ]
+        print(node_help("fcmac_node", defaults, __doc__))
         return 0
     return run_nodes(lambda ctx: [FcmacNode(ctx)], argv)
 

@@ -13,7 +13,7 @@ Diagnostics, every ``diagnostics_every`` steps:
 ``fuzzy/posture_error`` (Vector3Stamped: x = x_e [m], y = y_e [m], z = θe [rad], eq. 12)
 and ``fuzzy/delta_u`` (Vector3Stamped: x = Δv [m/s], y = Δw [rad/s], z = d_e [m]).
 Without a valid plan it publishes nothing. Odometry that does not parse strictly, holds
-a non-finite value or is stamped outside the window of ``wmr_tracking.ros.guard`` (off
+a non-finite value or is stamped outside the window of ``wmr_ros.guard`` (off
 the control grid, earlier than the last answered state, or more than ``STAMP_WINDOW_S``
 ahead of it) is rejected: counted in ``rejected_messages`` by topic, logged (throttled),
 not answered.
@@ -29,22 +29,25 @@ from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.node import Node
 
+from wmr_common import cdr
+from wmr_common.config import node_options
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_fuzzy.options import FuzzyNodeOptions
-from wmr_tracking.composition import follow_rule_table
-from wmr_tracking.nodes import node_options
-from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.guard import Rejections, StampGate
-from wmr_tracking.ros.node_config import ConfigRecord
-from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import (
+from wmr_fuzzy.rule_tables import follow_rule_table, load_fuzzy
+from wmr_planner.plan_topic import PlanHolder, subscribe_plan, timed_plan_publisher
+from wmr_planner.spline import PlannerConfig
+from wmr_ros import msgs
+from wmr_ros.guard import Rejections, StampGate
+from wmr_ros.node_config import ConfigRecord
+from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
+from wmr_ros.params import (
     ConfigParameters,
     help_requested,
     node_help,
     refuse_unknown_parameters,
 )
-from wmr_tracking.ros.qos import STATE_QOS
-from wmr_tracking.ros.reference import PlanHolder, subscribe_plan, timed_plan_publisher
+from wmr_ros.qos import STATE_QOS
+from wmr_sim.dynamics import SimConfig
 
 
 class FuzzyNode(Node):
@@ -53,8 +56,11 @@ class FuzzyNode(Node):
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("fuzzy_node", context=context, **kwargs)  # type: ignore[arg-type]
         scenario = declared_scenario(self)
+        fuzzy_cfg = scenario_config(scenario, FuzzyConfig, "fuzzy", load_fuzzy)
+        sim_cfg = scenario_config(scenario, SimConfig, "sim")
+        planner_cfg = scenario_config(scenario, PlannerConfig, "planner")
         self._fuzzy = ConfigParameters(
-            self, scenario.fuzzy, self._on_fuzzy_change, adjust=follow_rule_table
+            self, fuzzy_cfg, self._on_fuzzy_change, adjust=follow_rule_table
         )
         self._options = ConfigParameters(
             self, node_options(FuzzyNodeOptions, "fuzzy_node"), self._on_options_change
@@ -63,8 +69,8 @@ class FuzzyNode(Node):
         self.compensator = FuzzyCompensator(self._fuzzy.config)
         self.plan = PlanHolder(
             self.get_logger(),
-            scenario.sim.period_ns,
-            scenario.planner,
+            sim_cfg.period_ns,
+            planner_cfg,
             lambda: self.get_clock().now().nanoseconds,
             frames=self._options.config.plan_frames,
             on_timed=timed_plan_publisher(self),
@@ -72,7 +78,7 @@ class FuzzyNode(Node):
         self.last_ns = -1
         self.steps = 0
         self.rejections = Rejections(self.get_logger())
-        self.gate = StampGate(scenario.sim.period_ns)
+        self.gate = StampGate(sim_cfg.period_ns)
         stamped = self._options.config.use_stamped
         self.pub_cmd = self.create_publisher(
             TwistStamped if stamped else Twist, "cmd_vel", STATE_QOS
@@ -80,7 +86,7 @@ class FuzzyNode(Node):
         self.pub_error = self.create_publisher(Vector3Stamped, "fuzzy/posture_error", STATE_QOS)
         self.pub_delta = self.create_publisher(Vector3Stamped, "fuzzy/delta_u", STATE_QOS)
         self.plan_subscriptions = subscribe_plan(self, self.plan.on_plan)
-        # per-step topics travel serialized (wmr_tracking.ros.cdr): a few µs instead of 15-65
+        # per-step topics travel serialized (wmr_common.cdr): a few µs instead of 15-65
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, raw=True)
         self.config_record = ConfigRecord(
             self,
@@ -136,7 +142,8 @@ class FuzzyNode(Node):
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking fuzzy_node``."""
     if help_requested(argv):
-        print(node_help("fuzzy_node", __doc__))
+        defaults = [load_fuzzy({}), node_options(FuzzyNodeOptions, "fuzzy_node")]
+        print(node_help("fuzzy_node", defaults, __doc__))
         return 0
     return run_nodes(lambda ctx: [FuzzyNode(ctx)], argv)
 

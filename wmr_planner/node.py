@@ -15,22 +15,23 @@ from nav_msgs.msg import Path
 from rclpy.context import Context
 from rclpy.node import Node
 
+from wmr_common.config import load_component, node_options
 from wmr_common.convert import s_to_ns
 from wmr_planner.options import PlannerNodeOptions
+from wmr_planner.plan_topic import plan_to_path
 from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
-from wmr_tracking.nodes import node_options
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.node_config import ConfigRecord
-from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import (
+from wmr_ros import msgs
+from wmr_ros.node_config import ConfigRecord
+from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
+from wmr_ros.params import (
     ConfigError,
     ConfigParameters,
     help_requested,
     node_help,
     refuse_unknown_parameters,
 )
-from wmr_tracking.ros.qos import PLAN_QOS
+from wmr_ros.qos import PLAN_QOS
 
 
 class PlannerNode(Node):
@@ -39,6 +40,7 @@ class PlannerNode(Node):
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("planner_node", context=context, **kwargs)  # type: ignore[arg-type]
         scenario = declared_scenario(self)
+        planner_cfg = scenario_config(scenario, PlannerConfig, "planner")
         self.publisher = self.create_publisher(Path, "plan", PLAN_QOS)
         self._options = ConfigParameters(
             self,
@@ -48,7 +50,7 @@ class PlannerNode(Node):
         )
         self._planner = ConfigParameters(
             self,
-            scenario.planner,
+            planner_cfg,
             on_change=lambda _: self._publish(),
             check=lambda cfg: self._prepare(cfg, self._options.config),
         )
@@ -66,9 +68,7 @@ class PlannerNode(Node):
 
     def _prepare(self, cfg: PlannerConfig, opts: PlannerNodeOptions) -> None:
         """Plan; raises ValueError (the planner's reason) if the request is infeasible."""
-        self._pending = msgs.plan_to_path(
-            published_plan(cfg, s_to_ns(opts.start_time)), opts.frame_id
-        )
+        self._pending = plan_to_path(published_plan(cfg, s_to_ns(opts.start_time)), opts.frame_id)
 
     def _publish(self) -> None:
         path = self._pending
@@ -83,7 +83,11 @@ class PlannerNode(Node):
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking planner_node``."""
     if help_requested(argv):
-        print(node_help("planner_node", __doc__))
+        defaults = [
+            load_component(PlannerConfig, "planner"),
+            node_options(PlannerNodeOptions, "planner_node"),
+        ]
+        print(node_help("planner_node", defaults, __doc__))
         return 0
     return run_nodes(lambda ctx: [PlannerNode(ctx)], argv)
 

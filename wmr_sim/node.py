@@ -52,10 +52,24 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from wmr_common import cdr
+from wmr_common.config import load_component, node_options
+from wmr_ros import msgs
+from wmr_ros.guard import Rejections
+from wmr_ros.node_config import ConfigRecord
+from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
+from wmr_ros.params import (
+    ConfigParameters,
+    help_requested,
+    node_help,
+    refuse_unknown_parameters,
+)
+from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_sim.dynamics import (
     DisturbanceStream,
     Integrator,
     PlantState,
+    RobotConfig,
     RobotModel,
     SimConfig,
     acceleration_offset,
@@ -63,18 +77,6 @@ from wmr_sim.dynamics import (
 from wmr_sim.options import SimNodeOptions
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
-from wmr_tracking.nodes import node_options
-from wmr_tracking.ros import cdr, msgs
-from wmr_tracking.ros.guard import Rejections
-from wmr_tracking.ros.node_config import ConfigRecord
-from wmr_tracking.ros.node_main import declared_scenario, run_nodes
-from wmr_tracking.ros.params import (
-    ConfigParameters,
-    help_requested,
-    node_help,
-    refuse_unknown_parameters,
-)
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_QOS
 
 RECORDER_PROGRESS_TOPIC = "/wmr/recorder_progress"
 """bag_record's progress (wmr_tracking.bag.recorder.PROGRESS_TOPIC)."""
@@ -86,8 +88,10 @@ class SimNode(Node):
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("sim_node", context=context, **kwargs)  # type: ignore[arg-type]
         scenario = declared_scenario(self)
-        self.model = RobotModel.from_config(scenario.robot)
-        self._sim_params = ConfigParameters(self, scenario.sim, self._on_sim_change)
+        robot_cfg = scenario_config(scenario, RobotConfig, "robot")
+        sim_cfg = scenario_config(scenario, SimConfig, "sim")
+        self.model = RobotModel.from_config(robot_cfg)
+        self._sim_params = ConfigParameters(self, sim_cfg, self._on_sim_change)
         self._opt_params = ConfigParameters(
             self,
             node_options(SimNodeOptions, "sim_node"),
@@ -149,7 +153,7 @@ class SimNode(Node):
             scenario.name,
             lambda: {
                 "sim": self._sim_params.config,
-                "robot": scenario.robot,
+                "robot": robot_cfg,
                 "sim_node": self.options,
             },
         )
@@ -236,7 +240,7 @@ class SimNode(Node):
         if ns == 0 or ns >= self._clock_ns + round(self.options.clock_period * 1e9):
             self._clock_ns = ns
             self.pub_clock.publish(msgs.clock(ns))
-        # serialized by hand: the per-step messages cost a few µs so (wmr_tracking.ros.cdr)
+        # serialized by hand: the per-step messages cost a few µs so (wmr_common.cdr)
         self.pub_odom.publish(
             cdr.odometry(
                 ns,
@@ -415,7 +419,8 @@ class SimNode(Node):
 def main(argv: Sequence[str] | None = None) -> int:
     """``ros2 run wmr_tracking sim_node``."""
     if help_requested(argv):
-        print(node_help("sim_node", __doc__))
+        defaults = [load_component(SimConfig, "sim"), node_options(SimNodeOptions, "sim_node")]
+        print(node_help("sim_node", defaults, __doc__))
         return 0
     return run_nodes(lambda ctx: [SimNode(ctx)], argv)
 

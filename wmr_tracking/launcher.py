@@ -36,8 +36,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from wmr_tracking import nodes, signals
-from wmr_tracking.composition import load_scenario, resolve_scenario
+from wmr_common import signals
+from wmr_common.scenario import resolve_scenario
+from wmr_tracking import nodes
+from wmr_tracking.composition import load_scenario
 from wmr_tracking.metrics import format_table, run_results
 from wmr_tracking.scenario import check_output, positive_seconds
 
@@ -169,7 +171,7 @@ class Children:
         """Start one child with its output in ``log_dir/<name>.log``."""
         log = self.log_dir / f"{name}.log"
         # the child starts with SIGINT and SIGTERM blocked, so that one sent before its
-        # handler is in place waits for it (wmr_tracking.signals.install unblocks them)
+        # handler is in place waits for it (wmr_common.signals.install unblocks them)
         with log.open("wb") as out, signals.blocked():
             popen = subprocess.Popen(
                 [sys.executable, "-c", _DIE_WITH_PARENT, *args],
@@ -337,8 +339,8 @@ class GraphRun:
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
 
+        from wmr_ros.node_main import localhost_default, make_executor
         from wmr_tracking.bag.storage import BagError, check_output_path
-        from wmr_tracking.ros.node_main import localhost_default, make_executor
 
         localhost_default()
         if executor_kind is None:
@@ -379,9 +381,9 @@ class GraphRun:
         """
         from std_msgs.msg import String
 
+        from wmr_ros.qos import PLAN_QOS
         from wmr_tracking.bag.series import RUN_INFO_TOPIC, run_info_json
         from wmr_tracking.observer import Observer
-        from wmr_tracking.ros.qos import PLAN_QOS
 
         _check(self.children, self.stop)
         scenario, executor = self.scenario, self.executor
@@ -445,7 +447,7 @@ class GraphRun:
         ``record``, for the recorder's progress to reach the end (progress on a terminal).
         RuntimeError if a child fails or ``timeout`` [s] passes; StopRequestedError on a stop.
         """
-        from wmr_tracking.ros.node_main import make_executor
+        from wmr_ros.node_main import make_executor
 
         observer, children, shown = self.observer, self.children, self.shown
         wall0 = time.monotonic()

@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
+from wmr_common.config import NODE_COMPONENTS, node_options
 from wmr_fcmac.options import FcmacNodeOptions
 from wmr_fuzzy.options import FuzzyNodeOptions
 from wmr_planner.options import PlannerNodeOptions
 from wmr_sim.options import SimNodeOptions
 from wmr_tracking.composition import Scenario, load_scenario
-from wmr_tracking.config import build, config_dir, load_yaml
-
-T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -27,15 +25,18 @@ class NodeSpec:
     """One node of the graph, and where its code and parameters come from.
 
     ``name`` is its executable, node name and ``config/nodes.yaml`` section; ``module``
-    holds its ``main`` and ``node_class``; ``options`` is its options dataclass;
-    ``component`` the Scenario field whose config's fields are its other parameters.
+    holds its ``main`` and ``node_class``; ``options`` is its options dataclass.
     """
 
     name: str
     module: str
     node_class: str
     options: type
-    component: str
+
+    @property
+    def component(self) -> str:
+        """The Scenario field whose config's fields are its other parameters."""
+        return NODE_COMPONENTS[self.name]
 
     def load_class(self) -> Any:
         """The node's rclpy ``Node`` subclass (imports its module, hence rclpy)."""
@@ -47,23 +48,14 @@ class NodeSpec:
 
 
 NODES: tuple[NodeSpec, ...] = (
-    NodeSpec("planner_node", "wmr_planner.node", "PlannerNode", PlannerNodeOptions, "planner"),
-    NodeSpec("fuzzy_node", "wmr_fuzzy.node", "FuzzyNode", FuzzyNodeOptions, "fuzzy"),
-    NodeSpec("fcmac_node", "wmr_fcmac.node", "FcmacNode", FcmacNodeOptions, "fcmac"),
-    NodeSpec("sim_node", "wmr_sim.node", "SimNode", SimNodeOptions, "sim"),
+    NodeSpec("planner_node", "wmr_planner.node", "PlannerNode", PlannerNodeOptions),
+    NodeSpec("fuzzy_node", "wmr_fuzzy.node", "FuzzyNode", FuzzyNodeOptions),
+    NodeSpec("fcmac_node", "wmr_fcmac.node", "FcmacNode", FcmacNodeOptions),
+    NodeSpec("sim_node", "wmr_sim.node", "SimNode", SimNodeOptions),
 )
 """In launch order: the sim starts last, since it starts the clock."""
 
 NAMES: tuple[str, ...] = tuple(spec.name for spec in NODES)
-
-
-def node_options(cls: type[T], section: str) -> T:
-    """A node's options from its section of ``config/nodes.yaml``."""
-    path = config_dir() / "nodes.yaml"
-    data = load_yaml(path)
-    if section not in data:
-        raise ValueError(f"{path}: no section {section!r}")
-    return build(cls, data[section], f"{path} [{section}]")
 
 
 def node_configs() -> list[tuple[str, list[Any]]]:

@@ -8,14 +8,14 @@ reader decodes them), so that observing costs the loop as little as possible; on
 odometry, which says how far the run is, is parsed on arrival. An odometry message that
 does not parse strictly or holds a non-finite value, or whose stamp is off the control
 grid (with ``period_ns``) or not within ``STAMP_WINDOW_S`` ahead of the newest state,
-moves nothing (the rule of ``wmr_tracking.ros.guard``); the bytes the decoding refuses
+moves nothing (the rule of ``wmr_ros.guard``); the bytes the decoding refuses
 are left out. Both are counted in ``rejected_messages`` by topic.
 
 Reliable KEEP_LAST has no flow control: the sim waits only for the controller's answer,
 so an observer that falls behind (the launcher's Python executor, on a busy machine)
 loses the oldest messages it has not taken once 5,000 of them are queued (Fast DDS's
 cap per reader, whatever the depth). Each callback therefore takes everything its
-subscription holds (``wmr_tracking.ros.take``), a few µs a message, and the launcher
+subscription holds (``wmr_ros.take``), a few µs a message, and the launcher
 waits after the sim's end until every step is in (``missing_steps``).
 """
 
@@ -34,13 +34,13 @@ from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from wmr_common import cdr
+from wmr_planner.plan_topic import PlanHolder, subscribe_plan
+from wmr_ros.guard import Rejections, StampGate
+from wmr_ros.qos import PLAN_QOS, STATE_DEPTH
+from wmr_ros.take import take_queued
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.composition import Scenario
-from wmr_tracking.ros import cdr
-from wmr_tracking.ros.guard import Rejections, StampGate
-from wmr_tracking.ros.qos import PLAN_QOS, STATE_DEPTH
-from wmr_tracking.ros.reference import PlanHolder, subscribe_plan
-from wmr_tracking.ros.take import take_queued
 from wmr_tracking.series import RunTables, TrackingSeries
 
 _PER_STEP = (

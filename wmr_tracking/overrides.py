@@ -16,8 +16,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario, resolve_scenario
-from wmr_tracking.config import config_dir, load_yaml
+from wmr_common.config import config_dir, load_yaml
+from wmr_common.scenario import resolve_scenario
+from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario
 
 TOP_LEVEL_KEYS = ("t_end",)
 """Dotted keys of one segment: scenario-level values."""

@@ -14,9 +14,9 @@ from itertools import pairwise
 import numpy as np
 from numpy.typing import NDArray
 
+from wmr_common import cdr
 from wmr_planner.reference import Reference
 from wmr_sim.dynamics import left_wheel_rate
-from wmr_tracking.ros import cdr
 
 Array = NDArray[np.float64]
 Pair = tuple[float, float]

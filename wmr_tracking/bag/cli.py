@@ -18,7 +18,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from wmr_tracking.signals import run_entry_point, stop_on_signals
+from wmr_common.signals import run_entry_point, stop_on_signals
 
 
 def _split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str] | None]:

@@ -46,14 +46,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wmr_common.config import build, parse_yaml
+from wmr_common.node_record import NODE_CONFIG_PREFIX
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import TopicCount
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RecordedRun, read_run
 from wmr_tracking.bag.storage import BagError
 from wmr_tracking.composition import COMPONENTS, Scenario, load_scenario
-from wmr_tracking.config import build, parse_yaml
 from wmr_tracking.metrics import format_table, run_results
-from wmr_tracking.node_record import NODE_CONFIG_PREFIX
 from wmr_tracking.series import TrackingSeries
 
 PROG = "plot"

@@ -38,6 +38,8 @@ from rclpy.subscription import Subscription
 from rosbags.interfaces import QosDurability, QosReliability
 from std_msgs.msg import String
 
+from wmr_common import cdr
+from wmr_ros.take import take_queued
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import STEP_TOPICS, TopicCount
@@ -53,8 +55,6 @@ from wmr_tracking.bag.ros_common import (
 )
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RunInfo
 from wmr_tracking.bag.storage import BagWriteError, BagWriter, find_message_definition
-from wmr_tracking.ros import cdr
-from wmr_tracking.ros.take import take_queued
 
 DISCOVERY_PERIOD_S = 0.5
 """How often the graph is polled for new topics [s]."""
@@ -64,7 +64,7 @@ SUBSCRIPTION_DEPTH = 5000
 
 Reliable KEEP_LAST has no flow control: a recorder that falls behind loses the oldest
 messages it has not taken beyond this depth, and Fast DDS keeps at most 5,000 samples per
-reader whatever depth is asked (``wmr_tracking.ros.take``). So a recorded lockstep sim
+reader whatever depth is asked (``wmr_ros.take``). So a recorded lockstep sim
 holds its states while the recorder is ``recorder_window`` steps behind (``PROGRESS_TOPIC``).
 """
 
@@ -208,7 +208,7 @@ class BagRecorder(Node):
         Taking the queued messages here, up to ``TAKE_BATCH``, spares the executor's
         round trip per message (most of a Python recorder's cost), so a recorder that
         fell behind catches up several times faster than it fell behind
-        (``wmr_tracking.ros.take``).
+        (``wmr_ros.take``).
         """
         self._write(topic, data, info)
         sub = self._subscriptions_by_topic.get(topic)

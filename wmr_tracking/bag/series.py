@@ -1,7 +1,7 @@
 """A recorded run read back from its bag: the TrackingSeries, the plan and the run's identity.
 
 No rclpy here: :class:`~wmr_tracking.bag.storage.BagReader` reads the bag; the per-step
-messages are decoded by ``RunTables.add`` (``wmr_tracking.ros.cdr``'s readers), exactly
+messages are decoded by ``RunTables.add`` (``wmr_common.cdr``'s readers), exactly
 as the launcher's observer decodes them from the live topics, so a bag and the run it
 recorded give the same numbers; rosbags' Jazzy type store deserializes the plan and the
 run info:
@@ -24,7 +24,7 @@ stamps (sim time), so a state the sim re-published at start counts once.
 launcher) names the scenario and carries its file, so that the bag alone says how to
 draw it; :func:`run_info_json` writes that document and :class:`RunInfo` reads it.
 ``/wmr/node_config/<node>`` (the same, published latched by each node at start and on
-every parameter change) holds the configs the node runs (``wmr_tracking.node_record``);
+every parameter change) holds the configs the node runs (``wmr_common.node_record``);
 ``RecordedRun.node_configs`` keeps each node's last one.
 """
 
@@ -39,13 +39,13 @@ from typing import Any
 from rosbags.typesys import Stores, get_typestore
 
 from wmr_common.documents import parse_document
+from wmr_common.node_record import NODE_CONFIG_PREFIX, NodeConfig
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_planner.untimed import is_untimed
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import TopicCount
 from wmr_tracking.bag.storage import BagReader, BagReadError
-from wmr_tracking.node_record import NODE_CONFIG_PREFIX, NodeConfig
 from wmr_tracking.series import RunTables, TrackingSeries
 
 RUN_INFO_TOPIC = "/wmr/run_info"

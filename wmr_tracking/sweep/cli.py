@@ -19,11 +19,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from wmr_tracking.config import config_dir, parse_yaml, yaml_cache
+from wmr_common.config import config_dir, parse_yaml, yaml_cache
+from wmr_common.signals import stop_on_signals
 from wmr_tracking.overrides import metrics_row, scenario_source, scenario_with
 from wmr_tracking.progress import ProgressBar
 from wmr_tracking.scenario import check_output, count, positive_seconds
-from wmr_tracking.signals import stop_on_signals
 from wmr_tracking.sweep import engine, results, summary
 from wmr_tracking.sweep.spec import RunSpec, Sweep, expand, fingerprint, parse_sweep
 

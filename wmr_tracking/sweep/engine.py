@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any, Protocol
 
+from wmr_common.config import yaml_cache
 from wmr_tracking.composition import Scenario
-from wmr_tracking.config import yaml_cache
 from wmr_tracking.headless import run
 from wmr_tracking.overrides import metrics_row, scenario_with
 from wmr_tracking.scenario import run_metrics

@@ -17,8 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from wmr_common.signals import StopRequest, blocked, stop_on_signals
 from wmr_tracking.scenario import check_output, count
-from wmr_tracking.signals import StopRequest, blocked, stop_on_signals
 from wmr_tracking.sweep.engine import ENGINES
 
 PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])

@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 
 from wmr_common import checks
+from wmr_common.config import config_dir, load_yaml
 from wmr_tracking.composition import load_scenario
-from wmr_tracking.config import config_dir, load_yaml
 from wmr_tracking.overrides import apply_overrides, metrics_row, scenario_source
 
 TOP_KEYS = ("name", "description", "scenarios", "sweep", "fixed", "seeds", "t_end", "seed",

@@ -30,10 +30,10 @@ from optuna.distributions import (
 )
 from optuna.trial import FrozenTrial, TrialState
 
+from wmr_common.signals import StopRequest
 from wmr_tracking.composition import Scenario
 from wmr_tracking.metrics import format_value
 from wmr_tracking.overrides import apply_overrides, scenario_source, scenario_with
-from wmr_tracking.signals import StopRequest
 from wmr_tracking.tune.spec import Choice, TuneSpec, trial_objective
 
 Evaluate = Callable[[Sequence[Scenario], float | None], list[dict[str, Any]]]

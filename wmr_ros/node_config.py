@@ -1,7 +1,7 @@
 """Each node's effective configuration: logged at start, published latched, kept current.
 
 A node publishes, on ``/wmr/node_config/<its name>`` (std_msgs/String, JSON,
-``wmr_tracking.node_record``), the configs it runs, at start and after
+``wmr_common.node_record``), the configs it runs, at start and after
 every accepted parameter change, so that a bag says what ran (``plot`` reads it).
 """
 
@@ -14,8 +14,8 @@ from typing import Any
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from wmr_tracking.node_record import NODE_CONFIG_PREFIX, node_config_json
-from wmr_tracking.ros.qos import PLAN_QOS
+from wmr_common.node_record import NODE_CONFIG_PREFIX, node_config_json
+from wmr_ros.qos import PLAN_QOS
 
 
 def summary(config: Any) -> str:

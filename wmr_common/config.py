@@ -160,3 +160,37 @@ def load_component(
     path = (directory or config_dir()) / f"{name}.yaml"
     source = str(path) if not overrides else f"{path} + overrides"
     return build(cls, merged(load_yaml(path), overrides), source)
+
+
+def node_options(cls: type[T], section: str) -> T:
+    """A node's options from its section of ``config/nodes.yaml``."""
+    path = config_dir() / "nodes.yaml"
+    data = load_yaml(path)
+    if section not in data:
+        raise ValueError(f"{path}: no section {section!r}")
+    return build(cls, data[section], f"{path} [{section}]")
+
+
+NODE_COMPONENTS: Mapping[str, str] = {
+    "planner_node": "planner",
+    "fuzzy_node": "fuzzy",
+    "fcmac_node": "fcmac",
+    "sim_node": "sim",
+}
+"""Each node's ``config/nodes.yaml`` section, and the component whose config it runs."""
+
+
+def node_parameter_names() -> dict[str, str]:
+    """Every parameter name of the four nodes and the node it belongs to, from config/.
+
+    A node's parameters are the keys of its component's ``config/<component>.yaml`` and of
+    its ``config/nodes.yaml`` section, less those holding a mapping (not exposed).
+    """
+    sections = load_yaml(config_dir() / "nodes.yaml")
+    known: dict[str, str] = {}
+    for node, component in NODE_COMPONENTS.items():
+        for doc in (load_yaml(config_dir() / f"{component}.yaml"), sections.get(node) or {}):
+            for key, value in doc.items():
+                if not isinstance(value, Mapping):
+                    known.setdefault(key, node)
+    return known

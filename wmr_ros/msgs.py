@@ -10,15 +10,14 @@ import math
 from collections.abc import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry, Path
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from wmr_common.convert import ns_to_sec_nanosec, quaternion_to_yaw, yaw_to_quaternion
 from wmr_common.convert import time_to_ns as time_to_ns
-from wmr_planner.reference import PublishedPlan, plan_from_poses
 
 
 def ns_to_time(ns: int) -> Time:
@@ -35,40 +34,6 @@ def clock(ns: int) -> Clock:
 def _finite(what: str, *values: float) -> None:
     if not all(math.isfinite(v) for v in values):
         raise ValueError(f"{what} has a non-finite value: {values}")
-
-
-# ---- plan -------------------------------------------------------------------------
-
-
-def plan_to_path(plan: PublishedPlan, frame_id: str) -> Path:
-    """nav_msgs/Path with one PoseStamped per sample, each stamped with its time."""
-    msg = Path()
-    msg.header.frame_id = frame_id
-    msg.header.stamp = ns_to_time(int(plan.t_ns[0]))
-    poses = []
-    for t_ns, x, y, theta in zip(
-        plan.t_ns.tolist(), plan.x.tolist(), plan.y.tolist(), plan.theta.tolist(), strict=True
-    ):
-        pose = PoseStamped()
-        pose.header.frame_id = frame_id
-        pose.header.stamp = ns_to_time(t_ns)
-        pose.pose.position.x = x
-        pose.pose.position.y = y
-        _, _, qz, qw = yaw_to_quaternion(theta)
-        pose.pose.orientation.z = qz
-        pose.pose.orientation.w = qw
-        poses.append(pose)
-    msg.poses = poses
-    return msg
-
-
-def path_to_plan(msg: Path, untimed: bool = False) -> PublishedPlan:
-    """The timed samples of a nav_msgs/Path; ``ValueError`` if it cannot be a reference.
-
-    With ``untimed``, a path whose poses are all stamped alike (a Nav2 planner's) is
-    returned with those equal stamps, for the caller to time.
-    """
-    return plan_from_poses(msg.poses, untimed)
 
 
 # ---- robot state --------------------------------------------------------------------

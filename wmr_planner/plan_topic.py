@@ -18,18 +18,52 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from wmr_planner.reference import PublishedPlan, Reference, RefPoint
+from wmr_common.convert import yaw_to_quaternion
+from wmr_planner.reference import PublishedPlan, Reference, RefPoint, plan_from_poses
 from wmr_planner.spline import PlannerConfig
 from wmr_planner.untimed import is_untimed, time_untimed
-from wmr_tracking.ros import msgs
-from wmr_tracking.ros.guard import Rejections
-from wmr_tracking.ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS, TIMED_PLAN_TOPIC
+from wmr_ros import msgs
+from wmr_ros.guard import Rejections
+from wmr_ros.qos import PLAN_QOS, PLAN_VOLATILE_QOS, TIMED_PLAN_TOPIC
+
+
+def plan_to_path(plan: PublishedPlan, frame_id: str) -> Path:
+    """nav_msgs/Path with one PoseStamped per sample, each stamped with its time."""
+    msg = Path()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = msgs.ns_to_time(int(plan.t_ns[0]))
+    poses = []
+    for t_ns, x, y, theta in zip(
+        plan.t_ns.tolist(), plan.x.tolist(), plan.y.tolist(), plan.theta.tolist(), strict=True
+    ):
+        pose = PoseStamped()
+        pose.header.frame_id = frame_id
+        pose.header.stamp = msgs.ns_to_time(t_ns)
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        _, _, qz, qw = yaw_to_quaternion(theta)
+        pose.pose.orientation.z = qz
+        pose.pose.orientation.w = qw
+        poses.append(pose)
+    msg.poses = poses
+    return msg
+
+
+def path_to_plan(msg: Path, untimed: bool = False) -> PublishedPlan:
+    """The timed samples of a nav_msgs/Path; ``ValueError`` if it cannot be a reference.
+
+    With ``untimed``, a path whose poses are all stamped alike (a Nav2 planner's) is
+    returned with those equal stamps, for the caller to time.
+    """
+    return plan_from_poses(msg.poses, untimed)
+
 
 TWIN_WINDOW_S = 5.0
 """Wall time [s] within which a sample on one plan subscription is the other's twin."""
@@ -111,7 +145,7 @@ def timed_plan_publisher(node: Node) -> Callable[[PublishedPlan, str], None]:
     A bag of a run on an untimed plan holds, there, the timed plan the node ran.
     """
     publisher = node.create_publisher(Path, TIMED_PLAN_TOPIC, PLAN_QOS)
-    return lambda plan, frame: publisher.publish(msgs.plan_to_path(plan, frame))
+    return lambda plan, frame: publisher.publish(plan_to_path(plan, frame))
 
 
 class PlanHolder:
@@ -152,7 +186,7 @@ class PlanHolder:
         arrival: int | None = None
         try:
             self._check_frame(msg.header.frame_id)
-            plan = msgs.path_to_plan(msg, timing is not None and now_ns is not None)
+            plan = path_to_plan(msg, timing is not None and now_ns is not None)
             if timing is not None and now_ns is not None and is_untimed(plan.t_ns):
                 arrival = now_ns()
                 plan = time_untimed(plan, timing, arrival)

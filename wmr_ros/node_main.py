@@ -1,7 +1,7 @@
 """Start-up and shutdown shared by the four nodes.
 
 ``run_nodes`` initializes rclpy, builds the node(s), spins them on one executor and
-turns SIGINT/SIGTERM into a clean exit 0, at any moment (``wmr_tracking.signals``). A
+turns SIGINT/SIGTERM into a clean exit 0, at any moment (``wmr_common.signals``). A
 configuration error at start prints one line naming the parameter and exits 2.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
 
 import rclpy
 from rclpy.context import Context
@@ -19,12 +19,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
-from wmr_tracking.composition import Scenario, load_scenario
-from wmr_tracking.config import load_yaml
-from wmr_tracking.ros.params import ConfigError
-from wmr_tracking.signals import stop_on_signals
+from wmr_common.config import load_yaml
+from wmr_common.scenario import ScenarioDocs, scenario_docs
+from wmr_common.signals import stop_on_signals
+from wmr_ros.params import ConfigError
 
 EXECUTORS = ("events", "single")
+T = TypeVar("T")
 
 
 def localhost_default() -> None:
@@ -41,8 +42,11 @@ def make_executor(kind: str, context: Context) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def declared_scenario(node: Node) -> Scenario:
-    """Declare the read-only ``scenario`` parameter and compose that scenario's configs."""
+def declared_scenario(node: Node) -> ScenarioDocs:
+    """Declare the read-only ``scenario`` parameter and read that scenario.
+
+    The node builds the configs it runs with :func:`scenario_config`.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
 
     name = node.declare_parameter(
@@ -54,7 +58,20 @@ def declared_scenario(node: Node) -> Scenario:
         ),
     ).value
     try:
-        return load_scenario(str(name) if name else None)
+        return scenario_docs(str(name) if name else None)
+    except (FileNotFoundError, ValueError) as err:
+        raise ConfigError(f"parameter scenario: {err}") from err
+
+
+def scenario_config(
+    docs: ScenarioDocs,
+    cls: type[T],
+    component: str,
+    loader: Callable[[Mapping[str, Any]], T] | None = None,
+) -> T:
+    """Build one config of a declared scenario; ``ConfigError`` naming the parameter."""
+    try:
+        return docs.build(cls, component, loader)
     except (FileNotFoundError, ValueError) as err:
         raise ConfigError(f"parameter scenario: {err}") from err
 

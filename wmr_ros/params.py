@@ -38,8 +38,8 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from wmr_common.config import config_dir, node_parameter_names
 from wmr_common.fields import FieldDoc, field_doc
-from wmr_tracking.nodes import node_configs
 
 C = TypeVar("C")
 
@@ -185,17 +185,6 @@ def _typed(node: Node) -> dict[str, Parameter.Type]:
     return kinds
 
 
-def _known_names() -> dict[str, str]:
-    """Every parameter of the four nodes, and the node it belongs to."""
-    known: dict[str, str] = {}
-    for node_name, configs in node_configs():
-        for cfg in configs:
-            for f in dataclasses.fields(cfg):
-                if _is_exposed(getattr(cfg, f.name)):
-                    known.setdefault(f.name, node_name)
-    return known
-
-
 def refuse_unknown_parameters(node: Node) -> None:
     """Refuse a parameter override (``-p``, ``--params-file``) that ``node`` does not declare.
 
@@ -207,7 +196,7 @@ def refuse_unknown_parameters(node: Node) -> None:
     unknown = sorted(n for n in overrides if not node.has_parameter(n))
     if not unknown:
         return
-    others = _known_names()
+    others = node_parameter_names()
     mine = sorted(node._parameters)  # every declared name (rclpy's own included)
     for name in unknown:
         if name in others:
@@ -343,11 +332,11 @@ def help_requested(argv: Sequence[str] | None) -> bool:
     return "-h" in before or "--help" in before
 
 
-def node_help(name: str, summary: str | None = None) -> str:
-    """A node's ``--help``: usage, ``summary`` (its first line) and every parameter."""
-    from wmr_tracking.config import config_dir
+def node_help(name: str, configs: Sequence[Any], summary: str | None = None) -> str:
+    """A node's ``--help``: usage, ``summary`` (its first line), every field of ``configs``.
 
-    configs = dict(node_configs())[name]
+    ``configs`` are the node's default configs, whose fields are its parameters.
+    """
     lines = [f"usage: {name} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]", ""]
     if summary:
         lines += [summary.strip().splitlines()[0], ""]

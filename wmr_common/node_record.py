@@ -1,7 +1,7 @@
 """A node's effective configuration as a JSON document (no rclpy, no rosbags).
 
 Each node publishes it, latched, on ``/wmr/node_config/<node>`` (std_msgs/String) at
-start and after every accepted parameter change (``wmr_tracking.ros.node_config``);
+start and after every accepted parameter change (``wmr_ros.node_config``);
 ``plot`` reads a bag's (``wmr_tracking.bag.series``) to draw what ran.
 """
 

@@ -1,1 +1,0 @@
-"""What the four nodes share: parameters from config dataclasses, messages, the main loop."""
