@@ -1,4 +1,4 @@
 """Above the cores: scenarios, headless runs, sweeps, tuning, the launcher and bag tools.
 
-The launcher and the bag tools run the nodes as processes, never import them.
+The launcher runs the nodes as processes, or loads them by name to compose them in one.
 """
