@@ -360,19 +360,23 @@ class FcmacRig:
     def send(self, ns: int, odom_msg: Any = None, joint_msg: Any = None, cmd_msg: Any = None,
              answers: int = 1, **kwargs: Any) -> None:  # fmt: skip
         o, j, c = self.inputs(ns, **kwargs)
-        want = len(self.tau) + answers
+        start = len(self.tau)
         want_stamped = len(self.stamped) + answers
         self.pub_odom.publish(odom_msg or o)
         self.pub_joints.publish(joint_msg or j)
         self.pub_cmd.publish(cmd_msg or c)
         if answers:
-            self.h.spin_until(lambda: len(self.tau) >= want, "wheel_torques")
             self.h.spin_until(lambda: len(self.stamped) >= want_stamped, "wheel_torques_stamped")
-            # the stamped copy answers exactly this state, with the same efforts
+            # the stamped copy answers exactly this state
             last = self.stamped[-1]
             assert msgs.time_to_ns(last.header.stamp) == ns
             assert list(last.name) == ["left_wheel_joint", "right_wheel_joint"]
-            assert tuple(last.effort) in {tuple(m.data) for m in self.tau[-answers:]}
+            # and wheel_torques carries the same efforts; a zero torque may come first on
+            # it (the stale-odometry reaction, when a loaded machine delays the state)
+            effort = tuple(last.effort)
+            self.h.spin_until(
+                lambda: effort in {tuple(m.data) for m in self.tau[start:]}, "wheel_torques"
+            )
 
 
 def nan_case(kind: str, ns: int) -> dict[str, Any]:
