@@ -24,6 +24,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- bag_record, bag_play and plot also need the pure-Python `rosbags` (PyPI; rosdistro
        has no rosdep key for it) and `mcap` (PyPI): `pip install rosbags mcap` (pinned in
        requirements.lock).

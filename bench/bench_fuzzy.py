@@ -21,14 +21,15 @@ from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
-# The shared oracle lives in test/fuzzy_oracle.py: make the checkout importable.
+# The shared oracle lives in test/fuzzy_oracle.py: make the checkout and test/ importable.
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for path in (ROOT, ROOT / "test"):
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
 import numpy as np  # noqa: E402
+from fuzzy_oracle import build_simpful, sample_inputs, simpful_infer  # noqa: E402
 
-from test.fuzzy_oracle import build_simpful, sample_inputs, simpful_infer  # noqa: E402
 from wmr_common.config import config_dir, load_yaml  # noqa: E402
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig  # noqa: E402
 

@@ -8,11 +8,10 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import pytest
-
-from test.rosgraph import worker_default_domain
+from rosgraph import worker_default_domain
 
 if TYPE_CHECKING:
-    from test.test_nodes import Harness
+    from test_nodes import Harness
 
 # Every ROS participant this test session makes, in-process or in a child, stays on
 # this machine and in a domain no other session on the machine is likely to use.
@@ -34,9 +33,8 @@ def harness() -> Iterator[Harness]:
     """In-process nodes on a context of their own, on a fresh domain; closed afterwards."""
     import rclpy
     from rclpy.context import Context
-
-    from test.rosgraph import fresh_domain
-    from test.test_nodes import Harness
+    from rosgraph import fresh_domain
+    from test_nodes import Harness
 
     context = Context()
     rclpy.init(context=context, domain_id=fresh_domain())

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
+from rosgraph import fresh_domain
 
-from test.rosgraph import fresh_domain
 from wmr_common.convert import yaw_to_quaternion
 from wmr_tracking.bag.storage import BagWriter
 from wmr_tracking.launcher import run_graph

@@ -25,12 +25,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rosgraph import fresh_domain
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from test_nodes import MS, WARN, FcmacRig, Harness, params
 
-from test.rosgraph import fresh_domain
-from test.test_nodes import MS, WARN, FcmacRig, Harness, params
 from wmr_common.config import load_yaml
 from wmr_common.fields import FieldDoc
 from wmr_planner import node as planner_node

@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 import pytest
 import rclpy
+import recorded as rec
 from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rosgraph import fresh_domain, ros_process
 
-from test import recorded as rec
-from test.rosgraph import fresh_domain, ros_process
 from wmr_common.convert import time_to_ns
 from wmr_common.scenario import resolve_scenario
 from wmr_ros.qos import STATE_QOS

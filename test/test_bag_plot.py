@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+import recorded as rec
+from rosgraph import fresh_domain, ros_env
+from test_plots import assert_png
 
-from test import recorded as rec
-from test.rosgraph import fresh_domain, ros_env
-from test.test_plots import assert_png
 from wmr_common import cdr
 from wmr_common.node_record import NODE_CONFIG_PREFIX, config_fields
 from wmr_sim.status import SIM_STATUS_TOPIC

@@ -61,10 +61,10 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+from rosgraph import fresh_domain, python_module, ros_process
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from test.rosgraph import fresh_domain, python_module, ros_process
 from wmr_tracking.bag import qos as q
 from wmr_tracking.bag.cli import _split_ros_args, play_main, record_main
 from wmr_tracking.bag.player import lateness, select_topics

@@ -20,8 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
-
-from test.test_nodes import (
+from test_nodes import (
     DEFAULTS,
     MS,
     PERIOD_NS,
@@ -35,6 +34,7 @@ from test.test_nodes import (
     rig_observation,
     torque_of,
 )
+
 from wmr_fcmac.baselines import Ctc, CtcState, Pi, PiState, dynamic_controller, state_weight_norms
 from wmr_fcmac.controller import Fcmac, FcmacConfig, Observation, PlanPoint
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig

@@ -12,11 +12,11 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from malformed import KINDS, non_finite_messages, valid_messages
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from test.malformed import KINDS, non_finite_messages, valid_messages
 from wmr_common import cdr
 from wmr_ros import msgs
 from wmr_tracking.series import RunTables

@@ -12,10 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from test.fuzzy_oracle import (
+from fuzzy_oracle import (
     SAMPLE_DOMAINS,
     SHOULDER,
     breakpoints,
@@ -24,6 +21,9 @@ from test.fuzzy_oracle import (
     sample_inputs,
     simpful_infer,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from wmr_common.config import config_dir, load_yaml
 from wmr_common.convert import wrap_angle
 from wmr_fuzzy.compensator import (

@@ -29,9 +29,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rosgraph import RosProcess, fresh_domain, ros_process
 from sensor_msgs.msg import JointState
 
-from test.rosgraph import RosProcess, fresh_domain, ros_process
 from wmr_planner.plan_topic import PlanHolder
 from wmr_ros import msgs
 from wmr_ros.qos import PLAN_QOS, STATE_QOS

@@ -20,14 +20,14 @@ import pytest
 from geometry_msgs.msg import TwistStamped
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from malformed import KINDS, non_finite_messages, valid_messages
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
+from rosgraph import fresh_domain, ros_process
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from test_graph import Probe
 
-from test.malformed import KINDS, non_finite_messages, valid_messages
-from test.rosgraph import fresh_domain, ros_process
-from test.test_graph import Probe
 from wmr_common import cdr
 from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_tracking.composition import load_scenario

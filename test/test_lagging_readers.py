@@ -27,9 +27,9 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rosgraph import RosProcess, fresh_domain, ros_process
 from std_msgs.msg import String
 
-from test.rosgraph import RosProcess, fresh_domain, ros_process
 from wmr_ros import msgs
 from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus

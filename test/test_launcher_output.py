@@ -17,22 +17,14 @@ import threading
 from pathlib import Path
 
 import pytest
+from rosgraph import fresh_domain, ros_env, ros_process
 
-from test.rosgraph import fresh_domain, ros_env, ros_process
 from wmr_common import signals
-from wmr_tracking.launcher import Progress, format_progress, progress_stream
+from wmr_tracking.progress import ProgressBar, is_terminal
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCHER = [sys.executable, str(REPO / "launch" / "tracking.py")]
-PROGRESS = re.compile(r"launcher: sim \d+\.\d s of \d+\.\d s \(\d+ %\), ([\d,]+ steps/s|starting)")
-
-
-def test_format_progress() -> None:
-    assert format_progress(12.34, 114.9, 640.4) == (
-        "launcher: sim 12.3 s of 114.9 s (11 %), 640 steps/s"
-    )
-    assert format_progress(0.0, 114.9, None) == "launcher: sim 0.0 s of 114.9 s (0 %), starting"
-    assert format_progress(1.0, 0.0, 1234.0).endswith("(100 %), 1,234 steps/s")
+PROGRESS = re.compile(r"launcher: +\d+%\|[^|]*\| \d+/\d+ \[[^,\]]*, ([\d.]+ steps/s|\? steps/s)")
 
 
 class FakeTerminal(io.StringIO):
@@ -41,39 +33,40 @@ class FakeTerminal(io.StringIO):
 
 
 def test_progress_only_on_a_terminal() -> None:
-    assert progress_stream(io.StringIO()) is None
-    terminal = FakeTerminal()
-    assert progress_stream(terminal) is terminal
+    assert not is_terminal(io.StringIO())
+    assert is_terminal(FakeTerminal())
     closed = io.StringIO()
     closed.close()
-    assert progress_stream(closed) is None
+    assert not is_terminal(closed)
     master, slave = os.openpty()
     try:
         with os.fdopen(slave, "w", closefd=False) as tty:
-            assert progress_stream(tty) is tty
+            assert is_terminal(tty)
     finally:
         os.close(master)
         os.close(slave)
+    quiet = io.StringIO()
+    bar = ProgressBar("launcher", 100, "steps", quiet)
+    bar(50)
+    bar.note("waiting")
+    bar.close()
+    assert quiet.getvalue() == ""
 
 
-def test_progress_is_throttled_and_rewrites_one_line() -> None:
+def test_progress_is_throttled_rewrites_one_line_and_is_erased() -> None:
     out = FakeTerminal()
-    progress = Progress(out, total_s=10.0, period_ns=1_000_000, interval_s=1.0)
-    progress.update(100.0, -1)  # not stepping yet
-    progress.update(100.5, 200_000_000)  # within the interval: nothing
-    progress.update(101.0, 500_000_000)
-    progress.update(102.0, 1_500_000_000)  # 1000 steps in 1 s
+    bar = ProgressBar("launcher", 2000, "steps", out, interval_s=60.0, leave=False)
+    for step in range(1000):
+        bar(step)
     text = out.getvalue()
-    lines = text.split("\r")[1:]
-    assert len(lines) == 3, text
-    assert "\n" not in text
-    assert lines[0].startswith("launcher: sim 0.0 s of 10.0 s (0 %), starting")
-    assert lines[1].startswith("launcher: sim 0.5 s of 10.0 s (5 %), starting")
-    assert lines[2].rstrip() == "launcher: sim 1.5 s of 10.0 s (15 %), 1,000 steps/s"
-    # a shorter line overwrites a longer one completely
-    assert all(len(line) >= len(lines[0].rstrip()) for line in lines)
-    progress.close()
-    assert out.getvalue().endswith("\r" + " " * len(lines[2]) + "\r")
+    assert text.count("\r") == 1 and "\n" not in text, text  # the first line only
+    assert "launcher:   0%|" in text and "0/2000" in text and "steps/s]" in text
+    bar.note("waiting for the recorder: 5 steps to go")
+    assert out.getvalue().endswith("waiting for the recorder: 5 steps to go]")
+    bar.note("waiting for the recorder: 4 steps to go")  # within the interval: not shown
+    assert "4 steps" not in out.getvalue()
+    bar.close()
+    assert re.search(r"\r +\r$", out.getvalue())
 
 
 def _launcher_env(tmp_path: Path) -> dict[str, str]:
@@ -123,7 +116,7 @@ def test_run_on_a_terminal_shows_progress_and_removes_its_logs(tmp_path: Path) -
     assert proc.returncode == 0, stderr + stdout.decode()
     shown = PROGRESS.findall(stderr)
     assert shown, stderr
-    assert any(rate.endswith("steps/s") for rate in shown), stderr
+    assert any(rate[0].isdigit() for rate in shown), stderr  # a measured rate
     assert "\r" in stderr
     assert "position_error_final_m" in stdout.decode()
     assert not list(tmp_path.glob("wmr-launch-*")), "the temporary log directory was left"

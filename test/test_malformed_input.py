@@ -13,11 +13,11 @@ from typing import Any
 
 import pytest
 from geometry_msgs.msg import TwistStamped
+from malformed import KINDS, non_finite_messages, valid_messages
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
+from test_nodes import ERROR, MS, FcmacRig, FuzzyRig, Harness, line_plan, params, path_msg
 
-from test.malformed import KINDS, non_finite_messages, valid_messages
-from test.test_nodes import ERROR, MS, FcmacRig, FuzzyRig, Harness, line_plan, params, path_msg
 from wmr_common import cdr
 from wmr_ros.guard import Rejections, StampGate
 from wmr_sim.node import SimNode

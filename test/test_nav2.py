@@ -17,8 +17,8 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
+from test_nodes import ERROR, WARN, Harness, line_plan, params
 
-from test.test_nodes import ERROR, WARN, Harness, line_plan, params
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
 from wmr_planner.plan_topic import plan_to_path

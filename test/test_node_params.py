@@ -14,12 +14,12 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rosgraph import fresh_domain, ros_env
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from test_bad_input import drive_sim
+from test_nodes import MS, Harness, params
 
-from test.rosgraph import fresh_domain, ros_env
-from test.test_bad_input import drive_sim
-from test.test_nodes import MS, Harness, params
 from wmr_common.node_record import NodeConfig
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode

@@ -43,7 +43,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from test.rosgraph import RosProcess, fresh_domain
+from rosgraph import RosProcess, fresh_domain
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = ROOT / ".venv"

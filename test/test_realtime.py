@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from rosgraph import fresh_domain
 
-from test.rosgraph import fresh_domain
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run

@@ -18,9 +18,8 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-
-from test.rosgraph import fresh_domain, ros_process
-from test.test_graph import launcher_command, wait_exit
+from rosgraph import fresh_domain, ros_process
+from test_graph import launcher_command, wait_exit
 
 T_END = 20.0
 PERIOD_NS = 1_000_000  # fig9_a: 1 kHz

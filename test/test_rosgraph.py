@@ -5,8 +5,7 @@ from __future__ import annotations
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
-from test.rosgraph import default_domain, domain_range, nth_domain
+from rosgraph import default_domain, domain_range, nth_domain
 
 
 def test_the_range_comes_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -185,10 +185,14 @@ def test_progress_bar_only_on_a_terminal(monkeypatch: pytest.MonkeyPatch) -> Non
     bar(5, 10)
     assert written == []
     monkeypatch.setattr(sys, "stderr", FakeErr(True))
-    bar = ProgressBar("x")
-    bar(5, 10)
-    bar(10, 10)
-    assert "5/10" in written[0] and written[-1] == "\n"
+    bar = ProgressBar("x", unit="runs")
+    bar(0, 10)
+    for done in range(1, 11):
+        bar(done)
+    text = "".join(written)
+    assert "0/10" in text and "10/10" in text and "runs/s" in text
+    assert text.count("\r") <= 4  # redrawn at most once a second, plus the start and end
+    assert text.endswith("\n")
 
 
 def test_scenario_by_name_and_by_path() -> None:

@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from recorded import odometry
 from rosbags.typesys import Stores, get_typestore
+from rosgraph import RosProcess, fresh_domain, ros_env
 
-from test.recorded import odometry
-from test.rosgraph import RosProcess, fresh_domain, ros_env
 from wmr_common import signals
 from wmr_tracking.bag.storage import BagWriter
 from wmr_tracking.launcher import NODES, resolve_executable, ros_args

@@ -548,14 +548,20 @@ def test_zero_amplitude_gives_zeros() -> None:
 
 
 @given(
+    st.tuples(*[st.floats(-5.0, 5.0)] * 7),
+    st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
     st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
     st.tuples(st.floats(0.0, 50.0), st.floats(0.0, 50.0)),
 )
-def test_acceleration_offset_adds_delta_f_and_d_per_row(
-    delta_f: tuple[float, float], d: tuple[float, float]
+def test_delta_f_and_d_shift_only_the_plants_accelerations_by_their_sum(
+    state: Vec7, tau: tuple[float, float], delta_f: tuple[float, float], d: tuple[float, float]
 ) -> None:
-    assert acceleration_offset(delta_f, d) == (delta_f[0] + d[0], delta_f[1] + d[1])
-    assert acceleration_offset(delta_f, ZERO) == delta_f
+    # eqs. 69, 73: the uncertainty and the disturbance enter the φ̈1 and θ̈ rows only
+    with_offset = plant_rhs(0.0, state, tau, (MODEL, acceleration_offset(delta_f, d)))
+    without = plant_rhs(0.0, state, tau, (MODEL, ZERO))
+    assert with_offset[:5] == without[:5]
+    shift = (with_offset[5] - without[5], with_offset[6] - without[6])
+    assert shift == pytest.approx((delta_f[0] + d[0], delta_f[1] + d[1]), abs=1e-9)
 
 
 def test_disturbance_bad_arguments() -> None:

@@ -11,8 +11,8 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from test_nodes import JOINTS, MS, WARN, FcmacRig, Harness, params, torque_of
 
-from test.test_nodes import JOINTS, MS, WARN, FcmacRig, Harness, params, torque_of
 from wmr_ros import msgs
 from wmr_ros.qos import PLAN_QOS
 from wmr_sim.node import RECORDER_PROGRESS_TOPIC, SimNode

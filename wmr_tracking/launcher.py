@@ -41,6 +41,7 @@ from wmr_common.scenario import resolve_scenario
 from wmr_tracking import nodes
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.metrics import format_table, run_results
+from wmr_tracking.progress import ProgressBar, is_terminal
 from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = nodes.NAMES
@@ -207,66 +208,6 @@ class StopRequestedError(Exception):
     """The run was asked to stop (SIGINT or SIGTERM) before its end."""
 
 
-def format_progress(sim_s: float, total_s: float, steps_per_s: float | None) -> str:
-    """One progress line: ``sim 12.3 s of 114.9 s (11 %), 640 steps/s``."""
-    percent = 100.0 * sim_s / total_s if total_s > 0 else 100.0
-    rate = f"{steps_per_s:,.0f} steps/s" if steps_per_s is not None else "starting"
-    return f"launcher: sim {sim_s:.1f} s of {total_s:.1f} s ({percent:.0f} %), {rate}"
-
-
-def progress_stream(stream: TextIO) -> TextIO | None:
-    """``stream`` if it is a terminal, else None (no progress in logs, pipes, files)."""
-    try:
-        return stream if stream.isatty() else None
-    except (AttributeError, ValueError):  # closed or not a real stream
-        return None
-
-
-@dataclass
-class Progress:
-    """The launcher's progress line on a terminal, rewritten at most every ``interval_s``."""
-
-    stream: TextIO
-    total_s: float
-    period_ns: int
-    interval_s: float = 1.0
-    _next: float = 0.0
-    _sample: tuple[float, int] | None = None  # (wall time, sim ns) of the last line
-    _width: int = 0
-
-    def update(self, now: float, sim_ns: int) -> None:
-        """Rewrite the line if ``interval_s`` has passed; ``sim_ns`` < 0: not stepping yet."""
-        if now < self._next:
-            return
-        self._next = now + self.interval_s
-        rate = None
-        if self._sample is not None and sim_ns >= 0 and self._sample[1] >= 0:
-            wall0, ns0 = self._sample
-            rate = (sim_ns - ns0) / self.period_ns / (now - wall0) if now > wall0 else None
-        self._sample = (now, sim_ns)
-        line = format_progress(max(sim_ns, 0) / 1e9, self.total_s, rate)
-        self.stream.write("\r" + line.ljust(self._width))
-        self.stream.flush()
-        self._width = len(line)
-
-    def write(self, line: str) -> None:
-        """Rewrite the line with ``line`` (at most every ``interval_s``)."""
-        now = time.monotonic()
-        if now < self._next:
-            return
-        self._next = now + self.interval_s
-        self.stream.write("\r" + line.ljust(self._width))
-        self.stream.flush()
-        self._width = len(line)
-
-    def close(self) -> None:
-        """Erase the line, if one was written."""
-        if self._width:
-            self.stream.write("\r" + " " * self._width + "\r")
-            self.stream.flush()
-            self._width = 0
-
-
 def _check(children: Children, stop: Callable[[], bool]) -> None:
     """RuntimeError if a child exited on its own; StopRequestedError if a stop was requested."""
     failed = children.failed()
@@ -370,7 +311,11 @@ class GraphRun:
         # stall Fast DDS discovery of the observer while idle, the single-threaded one is safe
         # (with events, the observer moves to an EventsExecutor once the run steps: see wait).
         self.executor = make_executor(executor_kind if single_process else "single", self.context)
-        self.shown = Progress(progress, self.end, self.period_ns) if progress is not None else None
+        self.shown = (
+            ProgressBar("launcher", self.end_ns // self.period_ns, "steps", progress, leave=False)
+            if progress is not None
+            else None
+        )
         self.observer: Any = None
         self.run_info: Any = None
 
@@ -470,7 +415,7 @@ class GraphRun:
             next_check = now + 0.05
             _check(children, self.stop)
             if shown is not None:
-                shown.update(now, observer.last_ns)
+                shown(max(observer.last_ns, 0) // self.period_ns)
             if time.monotonic() - wall0 > timeout:
                 raise RuntimeError(
                     f"timed out after {timeout:g} s at sim time "
@@ -504,7 +449,7 @@ class GraphRun:
             if now_left < left:
                 left, changed = now_left, now
             if self.shown is not None:
-                self.shown.write(f"launcher: waiting for {who}: {left:,} steps to go")
+                self.shown.note(f"waiting for {who}: {left:,} steps to go")
             if now - changed > STALL_S or now > deadline:
                 break  # collect reports what is missing
         if self.shown is not None:
@@ -654,7 +599,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.scenario, single_process=args.single_process, t_end=args.t_end,
                 mode=args.mode, timeout=args.timeout, log_dir=log_dir,
                 executor_kind=args.executor,
-                record=args.record, stop=request.is_set, progress=progress_stream(sys.stderr),
+                record=args.record, stop=request.is_set,
+                progress=sys.stderr if is_terminal(sys.stderr) else None,
             )  # fmt: skip
         except StopRequestedError:
             print(f"launcher: stopped by {request.name}; stopped every node", file=sys.stderr)

@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as err:
         print(f"scenario: {err}", file=sys.stderr)
         return 2
-    log = run(scenario, args.t_end, ProgressBar(scenario.name))
+    log = run(scenario, args.t_end, ProgressBar(scenario.name, unit="steps"))
     results = run_metrics(log)
     print(format_table(results))
     if args.json:

@@ -196,7 +196,7 @@ def _run(
     out: Path = args.out
     csv_path = out / "results.csv"
     start = time.perf_counter()
-    bar = ProgressBar(sweep.name)
+    bar = ProgressBar(sweep.name, unit="runs")
     writer = results.ResultsWriter(csv_path, header)
     counts = {"done": 0, "failed": 0}
 
