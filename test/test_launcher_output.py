@@ -61,10 +61,11 @@ def test_progress_is_throttled_rewrites_one_line_and_is_erased() -> None:
     text = out.getvalue()
     assert text.count("\r") == 1 and "\n" not in text, text  # the first line only
     assert "launcher:   0%|" in text and "0/2000" in text and "steps/s]" in text
-    bar.note("waiting for the recorder: 5 steps to go")
-    assert out.getvalue().endswith("waiting for the recorder: 5 steps to go]")
-    bar.note("waiting for the recorder: 4 steps to go")  # within the interval: not shown
-    assert "4 steps" not in out.getvalue()
+    bar.note("recorder: 5 to go")
+    assert out.getvalue().endswith("recorder: 5 to go]")
+    assert all(len(line) <= 80 for line in out.getvalue().split("\r"))  # the width: a bare pty's
+    bar.note("recorder: 4 to go")  # within the interval: not shown
+    assert "4 to go" not in out.getvalue()
     bar.close()
     assert re.search(r"\r +\r$", out.getvalue())
 

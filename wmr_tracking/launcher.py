@@ -449,7 +449,7 @@ class GraphRun:
             if now_left < left:
                 left, changed = now_left, now
             if self.shown is not None:
-                self.shown.note(f"waiting for {who}: {left:,} steps to go")
+                self.shown.note(f"{who}: {left:,} steps to go")
             if now - changed > STALL_S or now > deadline:
                 break  # collect reports what is missing
         if self.shown is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from typing import TextIO
@@ -15,6 +16,15 @@ def is_terminal(stream: TextIO) -> bool:
         return stream.isatty()
     except (AttributeError, ValueError):
         return False
+
+
+def terminal_size(stream: TextIO) -> tuple[int, int]:
+    """(columns, lines) of the terminal; 80 × 24 where unknown or zero (a bare pty)."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, OSError, ValueError):
+        return 80, 24
+    return size.columns or 80, size.lines or 24
 
 
 class ProgressBar:
@@ -46,7 +56,9 @@ class ProgressBar:
             disable=not self.enabled,
             mininterval=interval_s,
             leave=leave,
-            dynamic_ncols=True,
+            # given, not left to tqdm: on a pty of size 0 × 0 it draws nothing
+            ncols=terminal_size(out)[0] if self.enabled else None,
+            nrows=terminal_size(out)[1] if self.enabled else None,
         )
 
     def __call__(self, done: int, total: int | None = None) -> None:
