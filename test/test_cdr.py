@@ -42,6 +42,23 @@ def test_odometry_both_ways(
     assert cdr.stamp_ns(serialize_message(expected)) == ns
 
 
+@settings(max_examples=100, deadline=None)
+@given(STAMPS, NAMES, NAMES, st.tuples(FLOATS, FLOATS, FLOATS), st.tuples(*[FLOATS] * 4))
+def test_odometry_pose_is_the_3d_pose_as_sent(
+    ns: int,
+    frame: str,
+    child: str,
+    position: tuple[float, float, float],
+    orientation: tuple[float, float, float, float],
+) -> None:
+    m = msgs.odometry(ns, frame, child, (0.0, 0.0, 0.0), (0.0, 0.0))
+    p, q = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z = position
+    q.x, q.y, q.z, q.w = orientation
+    got = cdr.odometry_pose(serialize_message(m))
+    assert got == (ns, frame, child, position, orientation)
+
+
 @settings(max_examples=200, deadline=None)
 @given(STAMPS, st.lists(NAMES, max_size=3), VALUES, VALUES, VALUES)
 def test_joint_state_both_ways(

@@ -34,6 +34,7 @@ PURE = (
     "wmr_sim.dynamics", "wmr_sim.realtime", "wmr_sim.options",
     "wmr_tracking.nodes", "wmr_tracking.composition", "wmr_tracking.headless",
     "wmr_tracking.metrics", "wmr_tracking.scenario", "wmr_tracking.progress",
+    "wmr_tracking.foxglove_scene",
     "wmr_tracking.sweep.spec", "wmr_tracking.sweep.engine", "wmr_tracking.sweep.results",
     "wmr_tracking.sweep.summary", "wmr_tracking.sweep.cli",
 )  # fmt: skip
@@ -83,7 +84,10 @@ def test_the_cores_the_registry_and_the_headless_runner_load_no_rclpy() -> None:
 CORES = ("wmr_planner", "wmr_fuzzy", "wmr_fcmac", "wmr_sim")
 ROS_SIDE = {"wmr_planner.node", "wmr_planner.plan_topic", "wmr_fuzzy.node", "wmr_fcmac.node",
             "wmr_sim.node"}  # fmt: skip
-ROS_APPS = ("wmr_tracking.launcher", "wmr_tracking.observer", "wmr_tracking.bag")
+ROS_APPS = (
+    "wmr_tracking.launcher", "wmr_tracking.observer", "wmr_tracking.bag",
+    "wmr_tracking.foxglove_bridge",
+)  # fmt: skip
 
 
 def contracts() -> dict[str, dict[str, object]]:

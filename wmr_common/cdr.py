@@ -275,6 +275,27 @@ def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float]
     return ns, px, py, quaternion_to_yaw(qx, qy, qz, qw), v, w
 
 
+def odometry_pose(
+    data: bytes,
+) -> tuple[int, str, str, tuple[float, float, float], tuple[float, float, float, float]]:
+    """(t [ns], frame_id, child_frame_id, position [m], orientation (x, y, z, w)) of an Odometry.
+
+    Read as strictly as ``odometry_state``; the pose is returned as sent (3D, unnormalised).
+    """
+    r = _Reader(data, "odometry")
+    ns = r.stamp_ns()
+    frame_id, child_frame_id = r.string(), r.string()
+    pose = r.unpack("7d", 8)
+    pose_cov = r.doubles(36)
+    twist = r.unpack("6d", 8)
+    twist_cov = r.doubles(36)
+    r.end()
+    _finite("odometry", *pose, *twist)
+    _finite("odometry covariance", *pose_cov, *twist_cov)
+    px, py, pz, qx, qy, qz, qw = pose
+    return ns, frame_id, child_frame_id, (px, py, pz), (qx, qy, qz, qw)
+
+
 def joint_state_fields(
     data: bytes,
 ) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:

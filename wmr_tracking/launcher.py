@@ -2,7 +2,7 @@
 
     python launch/tracking.py --scenario fig9_a [--single-process] [--t-end S]
                               [--json FILE] [--mode lockstep|realtime] [--timeout S]
-                              [--record BAG]
+                              [--record BAG] [--foxglove [PORT]]
 
 It starts planner_node, fuzzy_node, fcmac_node and sim_node, through the executables
 ``ros2 run`` finds (``<prefix>/lib/wmr_tracking``), with the scenario's parameters and
@@ -17,6 +17,8 @@ unless the run failed.
 With ``--record BAG`` it also runs ``bag_record -a -o BAG``, subscribed to the run's
 topics before the sim starts and stopped (SIGINT: it finalizes the bag) before the
 nodes; the launcher publishes the run's identity, latched, on ``/wmr/run_info``.
+With ``--foxglove [PORT]`` it also runs ``foxglove_bridge --port PORT`` (8765 by default),
+a live view of the run in Foxglove at ``ws://localhost:PORT`` (docs/foxglove.md).
 If ROS_AUTOMATIC_DISCOVERY_RANGE is unset it is set to LOCALHOST.
 """
 
@@ -51,6 +53,9 @@ NODES = nodes.NAMES
 REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
+BRIDGE = "foxglove_bridge"
+FOXGLOVE_PORT = 8765
+"""``--foxglove`` without a port."""
 # Published before the sim starts: the recorder must be subscribed to these first (the
 # sim itself holds its first state until the recorder reads odom and joint_states).
 RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
@@ -291,6 +296,7 @@ def run_graph(
     record: Path | None = None,
     stop: Callable[[], bool] = lambda: False,
     progress: TextIO | None = None,
+    foxglove: int | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Run the scenario on the graph; returns (metrics, series). Raises RuntimeError on failure.
 
@@ -300,11 +306,13 @@ def run_graph(
     With ``record``, ``bag_record -a`` writes the run into a new bag there (it must not
     exist, or be an empty directory: ``ValueError`` otherwise, before anything starts).
     ``stop()`` is polled every 50 ms: once true, every child is stopped and ``StopRequestedError``
-    raised. With ``progress`` (a terminal), a progress line is kept there.
+    raised. With ``progress`` (a terminal), a progress line is kept there. With
+    ``foxglove`` (a TCP port), ``foxglove_bridge`` serves the run there, on 127.0.0.1.
     """
     run = GraphRun(
         scenario_arg, single_process=single_process, t_end=t_end, mode=mode, log_dir=log_dir,
         executor_kind=executor_kind, record=record, stop=stop, progress=progress,
+        foxglove=foxglove,
     )  # fmt: skip
     try:
         run.start()
@@ -333,6 +341,7 @@ class GraphRun:
         record: Path | None,
         stop: Callable[[], bool],
         progress: TextIO | None,
+        foxglove: int | None = None,
     ) -> None:
         """Load the scenario, check ``record``, initialize ROS: nothing is started yet."""
         import rclpy
@@ -349,6 +358,7 @@ class GraphRun:
         self.single_process = single_process
         self.mode = mode
         self.record = record
+        self.foxglove = foxglove
         self.stop = stop
         self.scenario_path = str(resolve_scenario(scenario_arg))
         self.scenario = load_scenario(self.scenario_path)
@@ -402,6 +412,9 @@ class GraphRun:
             )
         )  # fmt: skip
         recording = self.record is not None
+        if self.foxglove is not None:
+            bridge = [sys.executable, str(resolve_executable(BRIDGE))]
+            self.children.start(BRIDGE, [*bridge, "--port", str(self.foxglove)])
         if self.record is not None:
             recorder = [sys.executable, str(resolve_executable(RECORDER))]
             self.children.start(
@@ -612,6 +625,17 @@ def _bad_arguments(args: argparse.Namespace) -> str | None:
     return None
 
 
+def _port(text: str) -> int:
+    """A TCP port for ``--foxglove`` (0: any free one)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is in 0-65535, got {port}")
+    return port
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``launch/tracking.py``; the process exit code."""
     parser = argparse.ArgumentParser(prog="tracking.py", description=__doc__.split("\n\n")[0])
@@ -632,6 +656,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--record", type=Path, metavar="BAG", help="record every topic into a new bag (directory)"
+    )
+    parser.add_argument(
+        "--foxglove",
+        type=_port,
+        nargs="?",
+        const=FOXGLOVE_PORT,
+        metavar="PORT",
+        help=f"serve the run to Foxglove at ws://localhost:PORT (default {FOXGLOVE_PORT})",
     )
     parser.add_argument(
         "--executor",
@@ -655,6 +687,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 mode=args.mode, timeout=args.timeout, log_dir=log_dir,
                 executor_kind=args.executor,
                 record=args.record, stop=request.is_set, progress=progress_stream(sys.stderr),
+                foxglove=args.foxglove,
             )  # fmt: skip
         except StopRequestedError:
             print(f"launcher: stopped by {request.name}; stopped every node", file=sys.stderr)
