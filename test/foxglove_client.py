@@ -20,6 +20,7 @@ import json
 import struct
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -166,15 +167,18 @@ class FoxgloveClient:
     received: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
     """topic -> [(log time [ns], payload)]."""
     _next_subscription: int = 1
+    _stack: ExitStack = field(default_factory=ExitStack)
 
     def connect(self, timeout: float) -> None:
         """Connect, retrying until ``timeout`` [s] passes (the server may still be starting)."""
         deadline = time.monotonic() + timeout
         while True:
             try:
-                self.connection = connect(
-                    self.url, subprotocols=list(SUBPROTOCOLS), open_timeout=5.0,  # type: ignore[arg-type]
-                    max_size=None,
+                self.connection = self._stack.enter_context(
+                    connect(
+                        self.url, subprotocols=list(SUBPROTOCOLS), open_timeout=5.0,  # type: ignore[arg-type]
+                        max_size=None,
+                    )
                 )  # fmt: skip
                 return
             except OSError:
@@ -241,8 +245,7 @@ class FoxgloveClient:
         return next(c for c in self.channels.values() if c.topic == topic)
 
     def close(self) -> None:
-        if self.connection is not None:
-            self.connection.close()
+        self._stack.close()
 
 
 def decode_cdr(channel: Channel, payload: bytes) -> Any:
