@@ -11,6 +11,7 @@ nav:
   - Parameters: parameters.md
   - Controllers: controllers.md
   - Bags: bags.md
+  - Foxglove: foxglove.md
   - Sweeps and tuning: sweeps_tuning.md
   - Results: results.md
   - Performance: performance.md
