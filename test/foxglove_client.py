@@ -1,6 +1,6 @@
 """A Foxglove WebSocket client written from the published protocol, not from the SDK.
 
-The protocol (github.com/foxglove/ws-protocol, ``docs/spec.md``): the client offers a
+The protocol (the spec of the foxglove/ws-protocol repository): the client offers a
 subprotocol; the server sends JSON text frames (``serverInfo``, ``advertise`` with each
 channel's id, topic, encoding, schemaName, schemaEncoding and schema); the client sends
 ``{"op": "subscribe", "subscriptions": [{"id", "channelId"}]}``; the server answers each
