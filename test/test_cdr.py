@@ -8,6 +8,7 @@ import random
 import struct
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import TwistStamped
 from hypothesis import given, settings
@@ -40,6 +41,23 @@ def test_odometry_both_ways(
     assert deserialize_message(cdr.odometry(ns, frame, child, pose, twist), Odometry) == expected
     assert cdr.odometry_state(serialize_message(expected)) == msgs.odometry_state(expected)
     assert cdr.stamp_ns(serialize_message(expected)) == ns
+
+
+@settings(max_examples=100, deadline=None)
+@given(STAMPS, NAMES, NAMES, st.tuples(FLOATS, FLOATS, FLOATS), st.tuples(*[FLOATS] * 4))
+def test_odometry_pose_is_the_3d_pose_as_sent(
+    ns: int,
+    frame: str,
+    child: str,
+    position: tuple[float, float, float],
+    orientation: tuple[float, float, float, float],
+) -> None:
+    m = msgs.odometry(ns, frame, child, (0.0, 0.0, 0.0), (0.0, 0.0))
+    p, q = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z = position
+    q.x, q.y, q.z, q.w = orientation
+    got = cdr.odometry_pose(serialize_message(m))
+    assert got == (ns, frame, child, position, orientation)
 
 
 @settings(max_examples=200, deadline=None)
@@ -161,7 +179,10 @@ def test_either_endianness_reads_what_rclpy_reads(
     assert (m.pose.pose.position.x, m.pose.pose.orientation.w) == (pose[0], pose[6])
     assert list(m.pose.covariance) == [cov] * 36 and list(m.twist.covariance) == [-cov] * 36
     odom_be = Writer(">").odometry(ns, frame, "base_link", pose, cov)
-    assert cdr.odometry_state(odom_be) == cdr.odometry_state(odom_le) == msgs.odometry_state(m)
+    # the yaw of a random (not unit) quaternion of huge doubles can be NaN: equal as NaN
+    be, le = cdr.odometry_state(odom_be), cdr.odometry_state(odom_le)
+    np.testing.assert_equal(be, le)
+    np.testing.assert_equal(le, msgs.odometry_state(m))
     joints_le = Writer("<").joint_state(ns, names, seqs)
     js = deserialize_message(joints_le, JointState)
     fields = (ns, names, *(tuple(v) for v in seqs))
