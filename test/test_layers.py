@@ -27,7 +27,7 @@ from wmr_tracking.nodes import NAMES, NODES, node_configs
 
 ROOT = Path(__file__).resolve().parents[1]
 PURE = (
-    "wmr_common.checks", "wmr_common.convert", "wmr_common.fields",
+    "wmr_common.checks", "wmr_common.convert", "wmr_common.fields", "wmr_common.health",
     "wmr_planner.spline", "wmr_planner.timing", "wmr_planner.reference", "wmr_planner.untimed",
     "wmr_planner.options", "wmr_fuzzy.compensator", "wmr_fuzzy.options",
     "wmr_fcmac.controller", "wmr_fcmac.options",

@@ -29,7 +29,9 @@ for ``odom_timeout`` s of wall time → zero torque on ``wheel_torques``, with o
 per stall (and an info line when odometry comes back), unless the sim said
 (``/wmr/sim_status``) that it runs in lockstep, where time stands still between states
 (waiting for a recorder, or stopped at ``t_end``), or that it reached its end;
-no plan yet → no answer (the sim waits at start).
+no plan yet → no answer (the sim waits at start). Once a second it reports on
+``/diagnostics`` (``wmr_common.health.fcmac_health``): saturated and non-finite steps
+since the last report, stale odometry, ‖f̂‖, rejections.
 """
 
 from __future__ import annotations
@@ -53,12 +55,14 @@ from std_msgs.msg import Float64MultiArray, String
 from wmr_common import cdr
 from wmr_common.config import load_component, node_options
 from wmr_common.convert import unwrap_towards
+from wmr_common.health import FcmacSample, Health, Seen, fcmac_health
 from wmr_fcmac.baselines import dynamic_controller, state_weight_norms
 from wmr_fcmac.controller import FcmacConfig, Observation, PlanPoint, StepInfo
 from wmr_fcmac.options import FcmacNodeOptions
 from wmr_planner.plan_topic import PlanHolder, subscribe_plan, timed_plan_publisher
 from wmr_planner.spline import PlannerConfig
 from wmr_ros import msgs
+from wmr_ros.diagnostics import DiagnosticsReporter
 from wmr_ros.guard import Rejections, StampGate
 from wmr_ros.node_config import ConfigRecord
 from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
@@ -131,6 +135,9 @@ class FcmacNode(Node):
         self.repeated_answers = 0
         self._stepped_ns = -1  # the state the controller last stepped on
         self.steps = 0
+        self.saturated_steps = 0
+        self.nonfinite_steps = 0
+        self.fhat_norm: float | None = None  # ‖f̂‖ of the last step [rad/s²]
         self._odom_wall = time.monotonic()
         self._active = False
         self.stalled = False
@@ -176,6 +183,24 @@ class FcmacNode(Node):
                 "fcmac_node": self._options.config,
             },
         )
+        self._seen = Seen()
+        self.diagnostics = DiagnosticsReporter(self, self._health)
+
+    def _health(self) -> Health:
+        sample = FcmacSample(
+            controller=self._fcmac.config.controller,
+            plan=self.plan.reference is not None,
+            steps=self.steps,
+            saturated_steps=self.saturated_steps,
+            nonfinite_steps=self.nonfinite_steps,
+            stalled=self.stalled,
+            stale_s=time.monotonic() - self._odom_wall if self.stalled else 0.0,
+            stalls=self.stalls,
+            fhat_norm=self.fhat_norm,
+            rejected=dict(self.rejections.counts),
+        )
+        health, self._seen = fcmac_health(sample, self._seen)
+        return health
 
     def _on_options_change(self, opts: FcmacNodeOptions) -> None:
         self.plan.frames = opts.plan_frames
@@ -280,11 +305,14 @@ class FcmacNode(Node):
         tau, self.state, info = self.controller.step(self.state, obs, ref, cmd, self._dt(ns))
         self._stepped_ns = ns
         if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+            self.nonfinite_steps += 1
             self._fault(f"controller produced a non-finite torque {tau}", ns)
             return
         self._publish_torques(ns, tau)
         self._active = True
+        self.fhat_norm = math.hypot(info.fhat1, info.fhat2)
         if info.saturated:
+            self.saturated_steps += 1
             self.get_logger().warn("torque limit reached", throttle_duration_sec=2.0)
         if self.steps % self._options.config.diagnostics_every == 0:
             self._publish_diagnostics(ns, info)

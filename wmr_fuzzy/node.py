@@ -16,7 +16,8 @@ Without a valid plan it publishes nothing. Odometry that does not parse strictly
 a non-finite value or is stamped outside the window of ``wmr_ros.guard`` (off
 the control grid, earlier than the last answered state, or more than ``STAMP_WINDOW_S``
 ahead of it) is rejected: counted in ``rejected_messages`` by topic, logged (throttled),
-not answered.
+not answered. Once a second it reports on ``/diagnostics``
+(``wmr_common.health.fuzzy_health``).
 """
 
 from __future__ import annotations
@@ -31,12 +32,14 @@ from rclpy.node import Node
 
 from wmr_common import cdr
 from wmr_common.config import node_options
+from wmr_common.health import FuzzySample, Health, Seen, fuzzy_health
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_fuzzy.options import FuzzyNodeOptions
 from wmr_fuzzy.rule_tables import follow_rule_table, load_fuzzy
 from wmr_planner.plan_topic import PlanHolder, subscribe_plan, timed_plan_publisher
 from wmr_planner.spline import PlannerConfig
 from wmr_ros import msgs
+from wmr_ros.diagnostics import DiagnosticsReporter
 from wmr_ros.guard import Rejections, StampGate
 from wmr_ros.node_config import ConfigRecord
 from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
@@ -93,6 +96,20 @@ class FuzzyNode(Node):
             scenario.name,
             lambda: {"fuzzy": self._fuzzy.config, "fuzzy_node": self._options.config},
         )
+        self.posture_error: tuple[float, float, float] | None = None
+        self._seen = Seen()
+        self.diagnostics = DiagnosticsReporter(self, self._health)
+
+    def _health(self) -> Health:
+        sample = FuzzySample(
+            plan=self.plan.reference is not None,
+            controller=self._fuzzy.config.label,
+            steps=self.steps,
+            posture_error=self.posture_error,
+            rejected=dict(self.rejections.counts),
+        )
+        health, self._seen = fuzzy_health(sample, self._seen)
+        return health
 
     def _on_options_change(self, opts: FuzzyNodeOptions) -> None:
         self.plan.frames = opts.plan_frames
@@ -127,6 +144,7 @@ class FuzzyNode(Node):
         v_c, w_c, error, dv, dw = self.compensator.compensate(
             (x, y, theta), (ref.x, ref.y, ref.theta), ref.v, ref.omega
         )
+        self.posture_error = (error.x_e, error.y_e, error.theta_e)
         if self._options.config.use_stamped:
             self.pub_cmd.publish(cdr.twist_stamped(ns, v_c, w_c))
         else:

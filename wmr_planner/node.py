@@ -4,6 +4,7 @@ Publishes ``plan`` (nav_msgs/Path in ``frame_id``; each PoseStamped's stamp is t
 at which the robot should be there), reliable + transient_local, depth 1, so that a
 node started later still gets it. A planner parameter changed at run time re-plans
 and re-publishes; an infeasible request is rejected with the planner's reason.
+Once a second it reports on ``/diagnostics`` (``wmr_common.health.planner_health``).
 """
 
 from __future__ import annotations
@@ -11,17 +12,20 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from nav_msgs.msg import Path
 from rclpy.context import Context
 from rclpy.node import Node
 
 from wmr_common.config import load_component, node_options
 from wmr_common.convert import s_to_ns
+from wmr_common.health import Health, PlannerSample, Seen, planner_health
 from wmr_planner.options import PlannerNodeOptions
 from wmr_planner.plan_topic import plan_to_path
 from wmr_planner.reference import published_plan
 from wmr_planner.spline import PlannerConfig
 from wmr_ros import msgs
+from wmr_ros.diagnostics import DiagnosticsReporter
 from wmr_ros.node_config import ConfigRecord
 from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
 from wmr_ros.params import (
@@ -64,7 +68,18 @@ class PlannerNode(Node):
             scenario.name,
             lambda: {"planner": self._planner.config, "planner_node": self._options.config},
         )
+        self.published = 0
+        self._published_plan = (0, 0.0, 0.0)  # poses, length [m], duration [s]
+        self._seen = Seen()
+        self.diagnostics = DiagnosticsReporter(self, self._health)
         self._publish()
+
+    def _health(self) -> Health:
+        poses, length, duration = self._published_plan
+        health, self._seen = planner_health(
+            PlannerSample(poses, length, duration, self.published), self._seen
+        )
+        return health
 
     def _prepare(self, cfg: PlannerConfig, opts: PlannerNodeOptions) -> None:
         """Plan; raises ValueError (the planner's reason) if the request is infeasible."""
@@ -77,6 +92,10 @@ class PlannerNode(Node):
             msgs.time_to_ns(path.poses[-1].header.stamp)
             - msgs.time_to_ns(path.poses[0].header.stamp)
         ) / 1e9
+        xy = np.array([(p.pose.position.x, p.pose.position.y) for p in path.poses])
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+        self.published += 1
+        self._published_plan = (len(path.poses), length, span)
         self.get_logger().info(f"published plan: {len(path.poses)} poses over {span:.2f} s")
 
 

@@ -34,6 +34,9 @@ the state is not applied: the tick waits (sim time stands still); after
 ``torque_timeout`` s without a newer answer the sim steps on with zero torque, with a
 warning. A late tick is one step, not a catch-up: sim time falls behind the wall clock
 and stays on the control grid (``wmr_sim.realtime``; the counts are logged at t_end).
+Once a second it reports on ``/diagnostics`` (``wmr_common.health.sim_health``): a state
+waiting longer than ``answer_timeout`` for its answer (a stall), zero-torque steps,
+realtime waits, rejections.
 """
 
 from __future__ import annotations
@@ -54,7 +57,9 @@ from std_msgs.msg import Float64MultiArray, String
 
 from wmr_common import cdr
 from wmr_common.config import load_component, node_options
+from wmr_common.health import Health, Seen, SimSample, sim_health
 from wmr_ros import msgs
+from wmr_ros.diagnostics import DiagnosticsReporter
 from wmr_ros.guard import Rejections
 from wmr_ros.node_config import ConfigRecord
 from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
@@ -121,6 +126,7 @@ class SimNode(Node):
         self.recorder_ns = -1  # bag_record's progress [ns]
         self.holding = False  # a new state integrated, held until the recorder catches up
         self.recorder_holds = 0
+        self._state_wall = time.monotonic()  # when the current state came to be
 
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", STATE_QOS)
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
@@ -157,6 +163,33 @@ class SimNode(Node):
                 "sim_node": self.options,
             },
         )
+        self._seen = Seen()
+        self.diagnostics = DiagnosticsReporter(self, self._health)
+
+    def _health(self) -> Health:
+        opts = self.options
+        # how long the current state has waited for its answer: in lockstep, and at the
+        # start of either mode (a realtime tick that waits is counted in its waits)
+        waits_for_answer = opts.mode == "lockstep" or not self._answered_once
+        idle = self.finished or self.holding or not waits_for_answer
+        sample = SimSample(
+            mode=opts.mode,
+            steps=self.k,
+            t_s=self.t_ns / 1e9,
+            t_end_s=float(opts.t_end),
+            finished=self.finished,
+            started=self._answered_once,
+            holding=self.holding,
+            waiting_s=0.0 if idle else time.monotonic() - self._state_wall,
+            answer_timeout_s=opts.answer_timeout,
+            unanswered_steps=self.unanswered_steps,
+            zero_steps=self.realtime.zero_steps,
+            waits=self.realtime.waits,
+            answer_lag=max(0, self.k - self._answer_k) if opts.mode == "realtime" else 0,
+            rejected=dict(self.rejections.counts),
+        )
+        health, self._seen = sim_health(sample, self._seen)
+        return health
 
     def _check_options(self, opts: SimNodeOptions) -> None:
         """Refuse a new t_end at or before the current sim time, running or finished."""
@@ -177,6 +210,7 @@ class SimNode(Node):
         if not self.finished or (opts.t_end > 0.0 and round(opts.t_end * 1e9) <= self.t_ns):
             return
         self.finished = False
+        self._state_wall = time.monotonic()
         until = f"t_end = {opts.t_end:g} s" if opts.t_end > 0.0 else "no t_end"
         self.get_logger().info(f"resuming at t = {self.t_ns / 1e9:g} s, {until}")
         if self.options.mode != "lockstep":
@@ -269,6 +303,7 @@ class SimNode(Node):
         self.tau = tau
         self.state = self.integrator.step(self.state, tau, offset)
         self.k += 1
+        self._state_wall = time.monotonic()
         t_end = self.options.t_end
         if self._recorder_behind():
             self.holding = True
