@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from wmr_common.config import node_parameter_names
-from wmr_ros.params import _is_exposed
+from wmr_common.param_values import is_exposed as _is_exposed
 from wmr_tracking.composition import Scenario
 from wmr_tracking.launcher import NODES as LAUNCHED
 from wmr_tracking.nodes import NAMES, NODES, node_configs

@@ -40,6 +40,9 @@ from rclpy.parameter import Parameter
 
 from wmr_common.config import config_dir, node_parameter_names
 from wmr_common.fields import FieldDoc, field_doc
+from wmr_common.param_values import flatten as _flatten
+from wmr_common.param_values import is_exposed as _is_exposed
+from wmr_common.param_values import to_parameter_value as to_parameter_value
 
 C = TypeVar("C")
 
@@ -48,12 +51,6 @@ _FLOAT_MAX = 1.7976931348623157e308
 
 class ConfigError(ValueError):
     """A parameter value the config cannot take; the message names the parameter."""
-
-
-def _flatten(value: Any) -> list[float]:
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        return [float(value)]
-    return [x for item in value for x in _flatten(item)]
 
 
 def _shape_like(flat: Sequence[float], template: Any) -> Any:
@@ -66,19 +63,6 @@ def _shape_like(flat: Sequence[float], template: Any) -> Any:
         return tuple(build(item) for item in node)
 
     return build(template)
-
-
-def _is_exposed(value: Any) -> bool:
-    return not isinstance(value, Mapping)
-
-
-def to_parameter_value(value: Any) -> Any:
-    """The ROS parameter value of a config field value (None -> 0.0, tuples -> flat)."""
-    if value is None:
-        return 0.0
-    if isinstance(value, bool | int | float | str):
-        return value
-    return _flatten(value)
 
 
 def descriptor(name: str, doc: FieldDoc, value: Any) -> ParameterDescriptor:

@@ -41,6 +41,7 @@ from wmr_common.scenario import resolve_scenario
 from wmr_tracking import nodes
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.metrics import format_table, run_results
+from wmr_tracking.params_file import RECORDER_WINDOW, given_parameters
 from wmr_tracking.scenario import check_output, positive_seconds
 
 NODES = nodes.NAMES
@@ -54,8 +55,6 @@ RECORDER = "bag_record"
 # Published before the sim starts: the recorder must be subscribed to these first (the
 # sim itself holds its first state until the recorder reads odom and joint_states).
 RECORDED_BEFORE_SIM = ("/plan", "/cmd_vel", "/wheel_torques", "/fcmac/fhat", "/fcmac/E_hat")
-RECORDER_WINDOW = 1000
-"""With --record, the sim holds a state while the recorder is more than this many steps behind."""
 STALL_S = 60.0
 """After the sim's end, waiting for the observer's or the recorder's last messages stops
 once none has come for this long [s] (the run is then reported incomplete)."""
@@ -110,18 +109,14 @@ def child_environment() -> dict[str, str]:
 def node_parameters(
     node: str, scenario_path: str, t_end: float, mode: str, recording: bool = False
 ) -> dict[str, Any]:
-    """The parameters the launcher gives ``node``."""
-    params: dict[str, Any] = {"scenario": scenario_path}
-    if node == "sim_node":
-        # odom: fuzzy_node, fcmac_node, the observer; joint_states: fcmac_node, the observer;
-        # and the recorder on both
-        extra = 1.0 if recording else 0.0
-        params.update(t_end=t_end, mode=mode, wait_for_subscribers=[3.0 + extra, 2.0 + extra])
-        if recording:
-            params["recorder_window"] = RECORDER_WINDOW
-    else:
-        params["use_sim_time"] = True
-    return params
+    """The parameters the launcher gives ``node``.
+
+    The sim waits for the observer (and the recorder) too, on odom and joint_states.
+    """
+    return given_parameters(
+        node, scenario_path, t_end, mode, extra_readers=1 + int(recording),
+        recorder_window=RECORDER_WINDOW if recording else 0,
+    )  # fmt: skip
 
 
 def ros_args(params: dict[str, Any]) -> list[str]:
