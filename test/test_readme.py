@@ -15,8 +15,8 @@ The rules (the pages' ```sh blocks are the source, so the two cannot drift apart
   README's paths relative to the repository's root resolve, and everything the commands
   write (``runs/``, ``figs/``) lands in the temporary directory, not in the repository.
 - **Time**: where a command would run a whole scenario, a short one is substituted:
-  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario`` or ``sweep``
-  command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S`` becomes
+  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario``, ``sweep`` or
+  ``params_file`` command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S`` becomes
   ``t_end:=1.0``, and ``tune``'s ``--trials N`` becomes ``--trials 2``; a ``sweep`` or
   ``tune`` without ``--engine`` gets ``--engine scalar`` (numba's first compile takes
   minutes on a slow machine; ``test_batch`` covers the batched loop).
@@ -91,7 +91,7 @@ def shortened(line: str) -> str:
     out = re.sub(r"\bt_end:=\S+", f"t_end:={SIM_T_END}", out)
     out = re.sub(r"--trials\s+\d+", f"--trials {TRIALS}", out)
     if (
-        re.search(r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep))\s", out)
+        re.search(r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep|params_file))\s", out)
         and "--t-end" not in out
     ):
         out = _append(out, f"--t-end {T_END}")
@@ -258,6 +258,9 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
         ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3 --engine scalar  # c"
     )
     assert shortened("tune x --trials 300 --out d") == "tune x --trials 2 --out d"
+    assert shortened(".venv/lib/wmr_tracking/params_file s -o f.yaml  # c") == (
+        ".venv/lib/wmr_tracking/params_file s -o f.yaml --t-end 0.3  # c"
+    )
     assert shortened("sim_node --ros-args -p t_end:=114.89 -p m:=l") == (
         "sim_node --ros-args -p t_end:=1.0 -p m:=l"
     )
