@@ -20,14 +20,14 @@ from pathlib import Path
 import pytest
 
 from wmr_common.config import node_parameter_names
-from wmr_ros.params import _is_exposed
+from wmr_common.param_values import is_exposed as _is_exposed
 from wmr_tracking.composition import Scenario
 from wmr_tracking.launcher import NODES as LAUNCHED
 from wmr_tracking.nodes import NAMES, NODES, node_configs
 
 ROOT = Path(__file__).resolve().parents[1]
 PURE = (
-    "wmr_common.checks", "wmr_common.convert", "wmr_common.fields",
+    "wmr_common.checks", "wmr_common.convert", "wmr_common.fields", "wmr_common.health",
     "wmr_planner.spline", "wmr_planner.timing", "wmr_planner.reference", "wmr_planner.untimed",
     "wmr_planner.options", "wmr_fuzzy.compensator", "wmr_fuzzy.options",
     "wmr_fcmac.controller", "wmr_fcmac.options",
