@@ -1,0 +1,341 @@
+"""A MuJoCo plant of the robot of eqs. 48-55, with contacts instead of no-slip constraints.
+
+The Appell plant (``wmr_sim.dynamics``) imposes rolling without sliding (eq. 3) and keeps
+the platform level. Here the same bodies stand on a ground plane under gravity: a chassis
+on a free joint, two wheels on hinges driven by torque motors, a frictionless caster ball,
+and friction decides whether the wheels roll. With enough friction the two plants agree
+(``test/test_mujoco_plant.py``, docs/mujoco.md); with less, the wheels slip.
+
+Inertias (docs/mujoco.md derives them from eq. 49): the chassis carries m_p at ρ_r ahead
+of Q_r with yaw inertia I_p; each wheel carries m_w at its hub, m'_w a² = 2 I_w about the
+axle and I_w = m'_w a²/2 about a diameter (a rim of mass m'_w). The caster is massless.
+
+The interface follows ``dynamics.Integrator``: ``MujocoPlant.step(state, tau, offset)``
+advances one control period with the wheel torques tau = (τ1, τ2) [N m] and the
+acceleration offset Δf + d [rad/s²] on (φ̈1, θ̈) held. This is the only module that
+imports mujoco. No rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco  # type: ignore[import-untyped]
+import numpy as np
+from numpy.typing import NDArray
+
+from wmr_common import checks
+from wmr_common.fields import check_ranges, spec
+from wmr_sim.dynamics import PlantState, RobotConfig, RobotModel
+
+INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
+CONES = ("pyramidal", "elliptic")
+GRAVITY = 9.81
+"""Gravitational acceleration [m/s²] of the generated model."""
+
+# Indices into MuJoCo's qpos and qvel: the free joint first, then the two hinges.
+_QP_POS, _QP_QUAT, _QP_LEFT, _QP_RIGHT = 0, 3, 7, 8
+_QV_LIN, _QV_ANG, _QV_LEFT, _QV_RIGHT = 0, 3, 6, 7
+
+
+@dataclass(frozen=True)
+class MujocoConfig:
+    """Solver and contact options of ``config/mujoco.yaml`` (units in each field's doc)."""
+
+    timestep: float = spec("MuJoCo step", "s", low=1e-6, high=0.1)
+    integrator: str = spec("MuJoCo integrator: Euler, implicit, implicitfast or RK4")
+    cone: str = spec("friction cone: pyramidal or elliptic")
+    friction_sliding: float = spec("ground-wheel Coulomb coefficient μ", "", low=0.0, high=100.0)
+    friction_torsional: float = spec("torsional friction coefficient", "m", low=0.0, high=10.0)
+    friction_rolling: float = spec("rolling friction coefficient", "m", low=0.0, high=10.0)
+    solref: tuple[float, float] = spec("contact (time constant, damping ratio)", "s, -")
+    solimp: tuple[float, float, float, float, float] = spec(
+        "contact impedance (d0, dwidth, width, midpoint, power)", "-, -, m, -, -"
+    )
+    noslip_iterations: int = spec("noslip post-pass iterations (0: off)", low=0, high=1000)
+    caster_x: float = spec("caster contact point ahead of Q_r", "m", low=-10.0, high=10.0)
+    caster_radius: float = spec("caster ball radius", "m", low=1e-3, high=1.0)
+    plate_thickness: float = spec("platform thickness, for its roll and pitch inertia", "m",
+                                  low=1e-3, high=10.0)  # fmt: skip
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+        checks.one_of("integrator", self.integrator, INTEGRATORS)
+        checks.one_of("cone", self.cone, CONES)
+        solref = checks.vector("solref", self.solref, 2)
+        if solref[0] < 2.0 * self.timestep:
+            raise ValueError(
+                f"solref[0] (time constant) must be >= 2 timesteps = {2.0 * self.timestep!r} s "
+                f"(MuJoCo clamps it there, and a stiffer contact is unstable), got {solref[0]!r}"
+            )
+        if solref[1] <= 0.0:
+            raise ValueError(f"solref[1] (damping ratio) must be > 0, got {solref[1]!r}")
+        object.__setattr__(self, "solref", solref)
+        solimp = checks.vector("solimp", self.solimp, 5)
+        for i, name in ((0, "d0"), (1, "dwidth")):
+            if not 0.0 < solimp[i] < 1.0:
+                raise ValueError(f"solimp[{i}] ({name}) must be in (0, 1), got {solimp[i]!r}")
+        if solimp[2] < 0.0:
+            raise ValueError(f"solimp[2] (width) must be >= 0, got {solimp[2]!r}")
+        if not 0.0 < solimp[3] < 1.0:
+            raise ValueError(f"solimp[3] (midpoint) must be in (0, 1), got {solimp[3]!r}")
+        if solimp[4] < 1.0:
+            raise ValueError(f"solimp[4] (power) must be >= 1, got {solimp[4]!r}")
+        object.__setattr__(self, "solimp", solimp)
+
+    @property
+    def condim(self) -> int:
+        """Contact dimensionality: 3 (sliding), 4 (+ torsional) or 6 (+ rolling)."""
+        if self.friction_rolling > 0.0:
+            return 6
+        return 4 if self.friction_torsional > 0.0 else 3
+
+
+def _num(value: float) -> str:
+    """A float as MJCF text that parses back to the same double."""
+    return repr(float(value))
+
+
+def _vec(*values: float) -> str:
+    return " ".join(_num(v) for v in values)
+
+
+def wheel_inertia(robot: RobotConfig) -> tuple[float, float]:
+    """(about the axle, about a diameter) [kg m²] = (2 I_w, I_w): the inertias eq. 49 assumes.
+
+    I2 = m_p a² + 2 m_w a² + 4 I_w gives the axle term 2·(2 I_w); I1's 2 I_w is the two
+    wheels' inertia about the vertical diameter (docs/mujoco.md, "Inertias").
+    """
+    i_w = 0.5 * robot.m_w_rim * robot.a * robot.a
+    return 2.0 * i_w, i_w
+
+
+def platform_inertia(robot: RobotConfig, cfg: MujocoConfig) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) inertia [kg m²] of the platform about its mass centre.
+
+    Yaw is the I_p of eq. 49 (``RobotModel``); roll and pitch are an l × b̄ × h plate's,
+    scaled so that an overridden I_p keeps the plate's proportions.
+    """
+    i_p = RobotModel.from_config(robot).I_p
+    l2, w2 = robot.length**2, robot.width**2
+    h2 = cfg.plate_thickness**2
+    scale = i_p / (l2 + w2)
+    return scale * (w2 + h2), scale * (l2 + h2), i_p
+
+
+def mjcf(robot: RobotConfig, cfg: MujocoConfig) -> str:
+    """The MJCF of the robot: chassis (free), two hinged wheels with motors, caster, ground.
+
+    The chassis frame is at Q_r (axle midpoint, height a), x forward, y left; wheel 1
+    (left) at y = +b, wheel 2 (right) at y = −b, hinge axis +y so that φ > 0 rolls
+    forward. Inertias are explicit (no geom has mass). The motors apply ctrl = τ [N m] to
+    their hinge, gear 1, no control limit (the torque clip is the controller's).
+    """
+    a, b = robot.a, robot.b
+    i_axle, i_diam = wheel_inertia(robot)
+    roll, pitch, yaw = platform_inertia(robot, cfg)
+    contact = (
+        f'friction="{_vec(cfg.friction_sliding, cfg.friction_torsional, cfg.friction_rolling)}" '
+        f'condim="{cfg.condim}" solref="{_vec(*cfg.solref)}" solimp="{_vec(*cfg.solimp)}"'
+    )
+    soft = f'solref="{_vec(*cfg.solref)}" solimp="{_vec(*cfg.solimp)}"'
+    r_c = cfg.caster_radius
+    wheel_diag = _vec(i_diam, i_axle, i_diam)  # x forward, y the axle, z up
+    wheels = "".join(
+        f"""
+      <body name="{name}" pos="0 {_num(y)} 0">
+        <joint name="{name}_hinge" type="hinge" axis="0 1 0"/>
+        <inertial pos="0 0 0" mass="{_num(robot.m_w)}" diaginertia="{wheel_diag}"/>
+        <geom name="{name}_contact" type="sphere" size="{_num(a)}" {contact}/>
+      </body>"""
+        for name, y in (("left_wheel", b), ("right_wheel", -b))
+    )
+    platform = _vec(robot.length / 2, robot.width / 2, cfg.plate_thickness / 2)
+    return f"""<mujoco model="wmr_tracking">
+  <compiler angle="radian" inertiafromgeom="false" balanceinertia="false"/>
+  <option timestep="{_num(cfg.timestep)}" integrator="{cfg.integrator}" cone="{cfg.cone}"
+          gravity="0 0 {_num(-GRAVITY)}" noslip_iterations="{cfg.noslip_iterations}"/>
+  <worldbody>
+    <geom name="ground" type="plane" size="0 0 1" {contact}/>
+    <body name="chassis" pos="0 0 {_num(a)}">
+      <freejoint name="chassis_free"/>
+      <inertial pos="{_num(robot.rho_r)} 0 0" mass="{_num(robot.m_p)}"
+                diaginertia="{_vec(roll, pitch, yaw)}"/>
+      <geom name="platform" type="box" pos="{_num(robot.rho_r)} 0 0" size="{platform}"
+            contype="0" conaffinity="0"/>
+      <geom name="caster" type="sphere" size="{_num(r_c)}" pos="{_vec(cfg.caster_x, 0, r_c - a)}"
+            condim="1" priority="1" {soft}/>{wheels}
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="tau1" joint="left_wheel_hinge" gear="1" ctrllimited="false"/>
+    <motor name="tau2" joint="right_wheel_hinge" gear="1" ctrllimited="false"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def offset_torques(model: RobotModel, offset: tuple[float, float]) -> tuple[float, float]:
+    """Wheel torques [N m] whose effect on (φ̈1, θ̈) is ``offset`` [rad/s²] (eqs. 52-53).
+
+    In M ÿ + C ẏ = B τ an added generalized force M o shifts ÿ by o; as wheel torques it
+    is τ_o = B⁻¹ M o, which both plants take like the motors' torques.
+    """
+    tau = np.linalg.solve(model.B, model.M @ np.asarray(offset, dtype=np.float64))
+    return float(tau[0]), float(tau[1])
+
+
+def _yaw(quat: NDArray[np.float64]) -> float:
+    """Heading [rad] in (−π, π] of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(q) for q in quat)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class MujocoPlant:
+    """The MuJoCo robot stepped one control period at a time, PlantState in and out.
+
+    It keeps MuJoCo's full state (height, pitch, roll, slip velocities) between steps:
+    ``step`` continues from it when given the state it last returned, and resets to the
+    given state (``reset``) otherwise.
+    """
+
+    def __init__(self, robot: RobotConfig, sim_dt: float, cfg: MujocoConfig) -> None:
+        self.robot = robot
+        self.cfg = cfg
+        self.model = RobotModel.from_config(robot)
+        self.dt = checks.positive("sim_dt", sim_dt)
+        nstep = round(self.dt / cfg.timestep)
+        if nstep < 1 or abs(nstep * cfg.timestep - self.dt) > 1e-9 * self.dt:
+            raise ValueError(
+                f"sim_dt {sim_dt!r} s must be a whole number of MuJoCo timesteps "
+                f"({cfg.timestep!r} s)"
+            )
+        self.nstep = nstep
+        self.xml = mjcf(robot, cfg)
+        self.mj_model = mujoco.MjModel.from_xml_string(self.xml)
+        self.mj_data = mujoco.MjData(self.mj_model)
+        self._wheel_ids = (
+            mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "left_wheel"),
+            mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "right_wheel"),
+        )
+        self._rest_z, self._rest_tilt = self._settle()
+        # MjData's arrays, as numpy views held once (each attribute access costs a call)
+        d = self.mj_data
+        self._qpos: NDArray[np.float64] = d.qpos
+        self._qvel: NDArray[np.float64] = d.qvel
+        self._ctrl: NDArray[np.float64] = d.ctrl
+        self._qfrc: NDArray[np.float64] = d.qfrc_applied
+        self._step = mujoco.mj_step
+        self._last: PlantState | None = None
+        self._offset = (0.0, 0.0)
+        self._theta = 0.0
+
+    @classmethod
+    def from_config(cls, robot: RobotConfig, sim_dt: float, cfg: MujocoConfig) -> MujocoPlant:
+        """The plant of ``robot`` [robot.yaml] stepped every ``sim_dt`` [s] with ``cfg``."""
+        return cls(robot, sim_dt, cfg)
+
+    def _settle(self, duration: float = 1.0) -> tuple[float, NDArray[np.float64]]:
+        """Height [m] of Q_r and tilt quaternion of the robot at rest on its three contacts."""
+        d = self.mj_data
+        mujoco.mj_resetData(self.mj_model, d)
+        mujoco.mj_step(self.mj_model, d, nstep=max(1, round(duration / self.cfg.timestep)))
+        z = float(d.qpos[_QP_POS + 2])
+        quat = np.array(d.qpos[_QP_QUAT : _QP_QUAT + 4], dtype=np.float64)
+        yaw = _yaw(quat)
+        # remove the (tiny) yaw the settling picked up, keep roll and pitch
+        unyaw = np.array([math.cos(-yaw / 2), 0.0, 0.0, math.sin(-yaw / 2)])
+        tilt = np.empty(4)
+        mujoco.mju_mulQuat(tilt, unyaw, quat)
+        return z, tilt
+
+    def reset(self, state: PlantState) -> None:
+        """Put MuJoCo at ``state``: pose of Q_r, wheel angles, wheels rolling at the rates.
+
+        Height and tilt are those of the robot at rest; the chassis moves at
+        v = a φ̇1 + b θ̇ along its heading and turns at θ̇; the wheels turn at φ̇1 and
+        φ̇2 = φ̇1 + 2 μb θ̇ (eq. 7, xvi), so no contact slips.
+        """
+        d = self.mj_data
+        mujoco.mj_resetData(self.mj_model, d)
+        d.time = state.t
+        half = 0.5 * state.theta
+        yaw = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
+        quat = np.empty(4)
+        mujoco.mju_mulQuat(quat, yaw, self._rest_tilt)
+        d.qpos[_QP_POS : _QP_POS + 3] = (state.x, state.y, self._rest_z)
+        d.qpos[_QP_QUAT : _QP_QUAT + 4] = quat
+        d.qpos[_QP_LEFT] = state.phi1
+        d.qpos[_QP_RIGHT] = state.phi2
+        v = self.model.speed(state.dphi1, state.dtheta)
+        d.qvel[_QV_LIN : _QV_LIN + 3] = (v * math.cos(state.theta), v * math.sin(state.theta), 0.0)
+        d.qvel[_QV_ANG : _QV_ANG + 3] = (0.0, 0.0, state.dtheta)
+        dphi1, dphi2 = self.model.wheel_rates(state.dphi1, state.dtheta)
+        d.qvel[_QV_LEFT] = dphi1
+        d.qvel[_QV_RIGHT] = dphi2
+        self._offset = (0.0, 0.0)  # mj_resetData cleared qfrc_applied
+        mujoco.mj_forward(self.mj_model, d)
+        self._theta = state.theta
+        self._last = state
+
+    def state(self) -> PlantState:
+        """MuJoCo's state as a PlantState: Q_r's (x, y), θ unwrapped, hinge angles, (φ̇1, θ̇)."""
+        x, y, _, qw, qx, qy, qz, phi1, phi2 = self._qpos.tolist()
+        qvel = self._qvel.tolist()
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        theta = self._theta + math.remainder(yaw - self._theta, 2.0 * math.pi)
+        self._theta = theta
+        # the free joint's angular velocity is in the chassis frame: its z is θ̇ while level
+        return PlantState(
+            float(self.mj_data.time), x, y, theta, phi1, phi2, qvel[_QV_LEFT], qvel[_QV_ANG + 2]
+        )
+
+    def _apply(self, tau: tuple[float, float], offset: tuple[float, float]) -> None:
+        """Set the motors' controls to ``tau`` and the hinges' applied forces to τ_o(offset)."""
+        ctrl = self._ctrl
+        ctrl[0] = tau[0]
+        ctrl[1] = tau[1]
+        if offset != self._offset:
+            t1, t2 = offset_torques(self.model, offset)
+            self._qfrc[_QV_LEFT] = t1
+            self._qfrc[_QV_RIGHT] = t2
+            self._offset = (offset[0], offset[1])
+
+    def step(
+        self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
+    ) -> PlantState:
+        """Advance one control period with ``tau`` [N m] and ``offset`` = Δf + d [rad/s²] held.
+
+        The offset enters as the hinge torques ``offset_torques`` (applied generalized
+        forces beside the motors' controls): the generalized force M·o of the Appell plant.
+        """
+        if state is not self._last and state != self._last:
+            self.reset(state)
+        self._apply(tau, offset)
+        self._step(self.mj_model, self.mj_data, self.nstep)
+        out = self.state()
+        self._last = out
+        return out
+
+    def accelerations(
+        self, tau: tuple[float, float], offset: tuple[float, float]
+    ) -> tuple[float, float]:
+        """(φ̈1, θ̈) [rad/s²] at the current state under ``tau`` and ``offset``, not stepping."""
+        self._apply(tau, offset)
+        mujoco.mj_forward(self.mj_model, self.mj_data)
+        qacc = self.mj_data.qacc
+        return float(qacc[_QV_LEFT]), float(qacc[_QV_ANG + 2])
+
+    def wheel_slip(self) -> tuple[float, float]:
+        """Horizontal speed [m/s] of each wheel's lowest point: 0 when it rolls without slip."""
+        out = []
+        res = np.empty(6)
+        for body in self._wheel_ids:
+            mujoco.mj_objectVelocity(
+                self.mj_model, self.mj_data, mujoco.mjtObj.mjOBJ_BODY, body, res, 0
+            )
+            omega, v_centre = res[:3], res[3:]
+            v = v_centre + np.cross(omega, np.array([0.0, 0.0, -self.robot.a]))
+            out.append(math.hypot(float(v[0]), float(v[1])))
+        return out[0], out[1]
