@@ -36,10 +36,12 @@ friction_rolling: 0.0      # rolling-resistance coefficient [m]
 # allows, 2 timesteps (below it MuJoCo clamps it, and the contact goes unstable): the
 # creep is 10 times smaller than with MuJoCo's default 0.02 s. The wheels then sink < 1 µm
 # under their load, so they roll on the radius a to 2e-6. Damping ratio 1: critical.
-# Impedance d0 = 0.99 (MuJoCo's default 0.9) makes the constraint stiffer still: the
-# softness a constraint keeps is (1 − d).
+# Impedance d0 = 0.999 (MuJoCo's default 0.9): a soft constraint passes on the fraction
+# 1 − d of what a rigid one would stop, so MuJoCo's accelerations under a force (a torque,
+# Δf + d) are the rigid model's to 0.2 % (1.6 % with d0 = 0.99). The trajectories are the
+# same either way (measured); d rises to dwidth only past 1 mm of penetration.
 solref: [0.002, 1.0]
-solimp: [0.99, 0.999, 0.001, 0.5, 2.0]
+solimp: [0.999, 0.9999, 0.001, 0.5, 2.0]
 # Noslip iterations: MuJoCo's post-pass on the friction forces (0 = off). It targets the
 # same reference acceleration, so it does not remove the creep above (measured: 10
 # iterations change the agreement by < 3 %) and costs ~40 % of a step. Off.
