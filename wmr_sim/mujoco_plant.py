@@ -37,6 +37,7 @@ GRAVITY = 9.81
 # Indices into MuJoCo's qpos and qvel: the free joint first, then the two hinges.
 _QP_POS, _QP_QUAT, _QP_LEFT, _QP_RIGHT = 0, 3, 7, 8
 _QV_LIN, _QV_ANG, _QV_LEFT, _QV_RIGHT = 0, 3, 6, 7
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -281,15 +282,17 @@ class MujocoPlant:
 
     def state(self) -> PlantState:
         """MuJoCo's state as a PlantState: Q_r's (x, y), θ unwrapped, hinge angles, (φ̇1, θ̇)."""
+        return self._read(float(self.mj_data.time))
+
+    def _read(self, t: float) -> PlantState:
         x, y, _, qw, qx, qy, qz, phi1, phi2 = self._qpos.tolist()
-        qvel = self._qvel.tolist()
+        _, _, _, _, _, dtheta, dphi1, _ = self._qvel.tolist()
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        theta = self._theta + math.remainder(yaw - self._theta, 2.0 * math.pi)
+        theta = self._theta
+        theta += math.remainder(yaw - theta, _TWO_PI)
         self._theta = theta
         # the free joint's angular velocity is in the chassis frame: its z is θ̇ while level
-        return PlantState(
-            float(self.mj_data.time), x, y, theta, phi1, phi2, qvel[_QV_LEFT], qvel[_QV_ANG + 2]
-        )
+        return PlantState(t, x, y, theta, phi1, phi2, dphi1, dtheta)
 
     def _apply(self, tau: tuple[float, float], offset: tuple[float, float]) -> None:
         """Set the motors' controls to ``tau`` and the hinges' applied forces to τ_o(offset)."""
@@ -314,8 +317,7 @@ class MujocoPlant:
             self.reset(state)
         self._apply(tau, offset)
         self._step(self.mj_model, self.mj_data, self.nstep)
-        out = self.state()
-        self._last = out
+        out = self._last = self._read(state.t + self.dt)
         return out
 
     def accelerations(
