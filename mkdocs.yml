@@ -15,6 +15,7 @@ nav:
   - Results: results.md
   - Performance: performance.md
   - Under load: under_load.md
+  - MuJoCo plant: mujoco.md
   - Architecture: architecture.md
   - Reading notes: paper_notes.md
 validation:

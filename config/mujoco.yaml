@@ -13,8 +13,9 @@
 # velocity-product acceleration × the contact time constant / 2. Halving it halves both.
 # "Euler" is MuJoCo's semi-implicit Euler. "implicitfast" differs from it only by treating
 # joint damping and velocity-dependent actuator forces implicitly; this model has neither,
-# so both give the same trajectory (measured), and Euler costs less per step. RK4 costs four
-# evaluations per step and is not more accurate here, since the contact creep dominates.
+# so both give the same trajectory (measured), and Euler does less work per step. RK4 costs
+# four evaluations per step; it removes the integrator's lag on a straight run but doubles
+# the error where the robot turns (measured), since the contact creep dominates there.
 timestep: 0.001            # MuJoCo step h [s]; must divide the control period
 integrator: Euler          # one of Euler, implicit, implicitfast, RK4
 # Friction cone: elliptic keeps the friction force's direction and its limit μ·N exact in
@@ -33,8 +34,9 @@ friction_rolling: 0.0      # rolling-resistance coefficient [m]
 # contact's slip velocity s by its reference acceleration −(2/time constant)·s but leaves
 # out the velocity-product term J̇q̇, so a wheel that rolls while the robot turns creeps at
 # s ≈ |J̇q̇| × time constant / 2. The time constant is therefore the smallest MuJoCo
-# allows, 2 timesteps (below it MuJoCo clamps it, and the contact goes unstable): the
-# creep is 10 times smaller than with MuJoCo's default 0.02 s. The wheels then sink < 1 µm
+# allows, 2 timesteps (MuJoCo raises a smaller one to it: a stiffer contact is unstable): the
+# errors of docs/mujoco.md where the robot turns are 16-19 times smaller than with
+# MuJoCo's default 0.02 s (turning: 2.8 mm against 44 mm over 10 s). The wheels sink < 1 µm
 # under their load, so they roll on the radius a to 2e-6. Damping ratio 1: critical.
 # Impedance d0 = 0.999 (MuJoCo's default 0.9): a soft constraint passes on the fraction
 # 1 − d of what a rigid one would stop, so MuJoCo's accelerations under a force (a torque,
@@ -44,7 +46,8 @@ solref: [0.002, 1.0]
 solimp: [0.999, 0.9999, 0.001, 0.5, 2.0]
 # Noslip iterations: MuJoCo's post-pass on the friction forces (0 = off). It targets the
 # same reference acceleration, so it does not remove the creep above (measured: 10
-# iterations change the agreement by < 3 %) and costs ~40 % of a step. Off.
+# iterations leave every error of docs/mujoco.md unchanged to 0.01 mm) and adds work to
+# each step. Off.
 noslip_iterations: 0
 # The caster, modelled as a frictionless ball fixed under the platform: it carries its
 # share of the weight and nothing else, which is all the paper's model asks of it (its
