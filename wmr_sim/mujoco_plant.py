@@ -12,7 +12,7 @@ axle and I_w = m'_w a²/2 about a diameter (a rim of mass m'_w). The caster is m
 
 The interface follows ``dynamics.Integrator``: ``MujocoPlant.step(state, tau, offset)``
 advances one control period with the wheel torques tau = (τ1, τ2) [N m] and the
-acceleration offset Δf + d [rad/s²] on (φ̈1, θ̈) held. This is the only module that
+acceleration offset Δf + d [rad/s²] on (φ̈1, θ̈) held. The only module of the packages that
 imports mujoco. No rclpy.
 """
 
