@@ -1,1 +1,4 @@
-"""Composition of the four cores: scenarios, the headless runner, launchers and bag tools."""
+"""Above the cores: scenarios, headless runs, sweeps, tuning, the launcher and bag tools.
+
+The launcher runs the nodes as processes, or loads them by name to compose them in one.
+"""
