@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import Integrator, PlantState, RobotConfig, RobotModel, SimConfig  # noqa: E402
 from wmr_sim.mujoco_plant import MujocoConfig, MujocoPlant  # noqa: E402
-from wmr_tracking.config import load_component  # noqa: E402
 
 
 class Plant(Protocol):

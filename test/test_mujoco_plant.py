@@ -21,6 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wmr_common.config import load_component
 from wmr_sim.dynamics import (
     DisturbanceStream,
     Integrator,
@@ -31,7 +32,6 @@ from wmr_sim.dynamics import (
     plant_rhs,
 )
 from wmr_sim.mujoco_plant import MujocoConfig, MujocoPlant, mjcf, offset_torques
-from wmr_tracking.config import load_component
 
 FloatArray = npt.NDArray[np.float64]
 Torques = Callable[[float], tuple[float, float]]
