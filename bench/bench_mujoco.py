@@ -27,7 +27,8 @@ if str(ROOT) not in sys.path:
 
 from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import Integrator, PlantState, RobotConfig, RobotModel, SimConfig  # noqa: E402
-from wmr_sim.mujoco_plant import MujocoConfig, MujocoPlant  # noqa: E402
+from wmr_sim.mujoco_config import MujocoConfig  # noqa: E402
+from wmr_sim.mujoco_plant import MujocoPlant  # noqa: E402
 
 
 class Plant(Protocol):

@@ -31,7 +31,8 @@ from wmr_sim.dynamics import (
     acceleration_offset,
     plant_rhs,
 )
-from wmr_sim.mujoco_plant import MujocoConfig, MujocoPlant, mjcf, offset_torques
+from wmr_sim.mujoco_config import MujocoConfig
+from wmr_sim.mujoco_plant import MujocoPlant, mjcf, offset_torques
 
 FloatArray = npt.NDArray[np.float64]
 Torques = Callable[[float], tuple[float, float]]

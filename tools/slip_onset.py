@@ -26,7 +26,8 @@ if str(ROOT) not in sys.path:
 
 from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import PlantState, RobotConfig, RobotModel  # noqa: E402
-from wmr_sim.mujoco_plant import GRAVITY, MujocoConfig, MujocoPlant  # noqa: E402
+from wmr_sim.mujoco_config import MujocoConfig  # noqa: E402
+from wmr_sim.mujoco_plant import GRAVITY, MujocoPlant  # noqa: E402
 from wmr_tracking.plots import new_figure, save_figure  # noqa: E402
 
 MUS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0)

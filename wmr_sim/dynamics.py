@@ -206,9 +206,13 @@ class PlantState(NamedTuple):
     dtheta: float
 
 
+PLANTS = ("appell", "mujoco")
+"""The plants ``sim.plant`` names (``wmr_sim.plant.make_plant``)."""
+
+
 @dataclass(frozen=True)
 class SimConfig:
-    """Plant options of ``config/sim.yaml``: rate, integrator, start, Δf and d(t)."""
+    """Plant options of ``config/sim.yaml``: rate, integrator, start, Δf and d(t), the plant."""
 
     control_rate: float = spec(
         "control steps per second", "Hz", low=1.0, high=100_000.0, read_only=True
@@ -224,9 +228,14 @@ class SimConfig:
     disturbance_seed: int = spec(
         "seed of the d(t) generator", low=0, high=2**31 - 1, read_only=True
     )
+    plant: str = spec(
+        "the plant: appell (eqs. 48-55, RK4) or mujoco (contacts, config/mujoco.yaml)",
+        read_only=True,
+    )
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        checks.one_of("plant", self.plant, PLANTS)
         object.__setattr__(
             self, "initial_pose", checks.vector("initial_pose", self.initial_pose, 3)
         )
@@ -382,6 +391,14 @@ class Integrator:
             w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
             w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
         return PlantState(state.t + self.dt, x, y, th, p1, p2, w1, w2)
+
+    def twist(self, state: PlantState) -> tuple[float, float]:
+        """(v [m/s], ω [rad/s]) of Q_r: v = a φ̇1 + b θ̇, ω = θ̇ (eq. 7)."""
+        return self.model.speed(state.dphi1, state.dtheta), state.dtheta
+
+    def wheel_rates(self, state: PlantState) -> tuple[float, float]:
+        """(φ̇1, φ̇2) [rad/s]: φ̇2 = φ̇1 + 2 μb θ̇ (xvi)."""
+        return self.model.wheel_rates(state.dphi1, state.dtheta)
 
 
 def wheel_centres(

@@ -12,25 +12,23 @@ axle and I_w = m'_w a²/2 about a diameter (a rim of mass m'_w). The caster is m
 
 The interface follows ``dynamics.Integrator``: ``MujocoPlant.step(state, tau, offset)``
 advances one control period with the wheel torques tau = (τ1, τ2) [N m] and the
-acceleration offset Δf + d [rad/s²] on (φ̈1, θ̈) held. The only module of the packages that
-imports mujoco. No rclpy.
+acceleration offset Δf + d [rad/s²] on (φ̈1, θ̈) held. Its options, ``MujocoConfig``, live
+in ``wmr_sim.mujoco_config`` (no mujoco there); this is the only module of the packages that
+imports mujoco, and ``wmr_sim.plant`` imports it only for ``sim.plant: mujoco``. No rclpy.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco  # type: ignore[import-untyped]
 import numpy as np
 from numpy.typing import NDArray
 
 from wmr_common import checks
-from wmr_common.fields import check_ranges, spec
 from wmr_sim.dynamics import PlantState, RobotConfig, RobotModel
+from wmr_sim.mujoco_config import MujocoConfig, MujocoUnstableError
 
-INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
-CONES = ("pyramidal", "elliptic")
 GRAVITY = 9.81
 """Gravitational acceleration [m/s²] of the generated model."""
 
@@ -38,59 +36,6 @@ GRAVITY = 9.81
 _QP_POS, _QP_QUAT, _QP_LEFT, _QP_RIGHT = 0, 3, 7, 8
 _QV_LIN, _QV_ANG, _QV_LEFT, _QV_RIGHT = 0, 3, 6, 7
 _TWO_PI = 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class MujocoConfig:
-    """Solver and contact options of ``config/mujoco.yaml`` (units in each field's doc)."""
-
-    timestep: float = spec("MuJoCo step", "s", low=1e-6, high=0.1)
-    integrator: str = spec("MuJoCo integrator: Euler, implicit, implicitfast or RK4")
-    cone: str = spec("friction cone: pyramidal or elliptic")
-    friction_sliding: float = spec("ground-wheel Coulomb coefficient μ", "", low=0.0, high=100.0)
-    friction_torsional: float = spec("torsional friction coefficient", "m", low=0.0, high=10.0)
-    friction_rolling: float = spec("rolling friction coefficient", "m", low=0.0, high=10.0)
-    solref: tuple[float, float] = spec("contact (time constant, damping ratio)", "s, -")
-    solimp: tuple[float, float, float, float, float] = spec(
-        "contact impedance (d0, dwidth, width, midpoint, power)", "-, -, m, -, -"
-    )
-    noslip_iterations: int = spec("noslip post-pass iterations (0: off)", low=0, high=1000)
-    caster_x: float = spec("caster contact point ahead of Q_r", "m", low=-10.0, high=10.0)
-    caster_radius: float = spec("caster ball radius", "m", low=1e-3, high=1.0)
-    plate_thickness: float = spec("platform thickness, for its roll and pitch inertia", "m",
-                                  low=1e-3, high=10.0)  # fmt: skip
-
-    def __post_init__(self) -> None:
-        check_ranges(self)
-        checks.one_of("integrator", self.integrator, INTEGRATORS)
-        checks.one_of("cone", self.cone, CONES)
-        solref = checks.vector("solref", self.solref, 2)
-        if solref[0] < 2.0 * self.timestep:
-            raise ValueError(
-                f"solref[0] (time constant) must be >= 2 timesteps = {2.0 * self.timestep!r} s "
-                f"(MuJoCo clamps it there, and a stiffer contact is unstable), got {solref[0]!r}"
-            )
-        if solref[1] <= 0.0:
-            raise ValueError(f"solref[1] (damping ratio) must be > 0, got {solref[1]!r}")
-        object.__setattr__(self, "solref", solref)
-        solimp = checks.vector("solimp", self.solimp, 5)
-        for i, name in ((0, "d0"), (1, "dwidth")):
-            if not 0.0 < solimp[i] < 1.0:
-                raise ValueError(f"solimp[{i}] ({name}) must be in (0, 1), got {solimp[i]!r}")
-        if solimp[2] < 0.0:
-            raise ValueError(f"solimp[2] (width) must be >= 0, got {solimp[2]!r}")
-        if not 0.0 < solimp[3] < 1.0:
-            raise ValueError(f"solimp[3] (midpoint) must be in (0, 1), got {solimp[3]!r}")
-        if solimp[4] < 1.0:
-            raise ValueError(f"solimp[4] (power) must be >= 1, got {solimp[4]!r}")
-        object.__setattr__(self, "solimp", solimp)
-
-    @property
-    def condim(self) -> int:
-        """Contact dimensionality: 3 (sliding), 4 (+ torsional) or 6 (+ rolling)."""
-        if self.friction_rolling > 0.0:
-            return 6
-        return 4 if self.friction_torsional > 0.0 else 3
 
 
 def _num(value: float) -> str:
@@ -228,6 +173,8 @@ class MujocoPlant:
         self._ctrl: NDArray[np.float64] = d.ctrl
         self._qfrc: NDArray[np.float64] = d.qfrc_applied
         self._step = mujoco.mj_step
+        # MuJoCo counts each reset it makes on a bad acceleration here (mj_checkAcc)
+        self._bad_qacc = d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
         self._last: PlantState | None = None
         self._offset = (0.0, 0.0)
         self._theta = 0.0
@@ -312,13 +259,39 @@ class MujocoPlant:
 
         The offset enters as the hinge torques ``offset_torques`` (applied generalized
         forces beside the motors' controls): the generalized force M·o of the Appell plant.
+        ``MujocoUnstableError`` if MuJoCo's accelerations blow up (it resets the robot then).
         """
         if state is not self._last and state != self._last:
             self.reset(state)
         self._apply(tau, offset)
+        bad = self._bad_qacc.number
         self._step(self.mj_model, self.mj_data, self.nstep)
+        if self._bad_qacc.number != bad:
+            self._last = None
+            raise MujocoUnstableError(
+                f"MuJoCo plant unstable in the step from t = {state.t:.6g} s (NaN, infinite "
+                f"or huge acceleration; MuJoCo reset the robot): τ = ({tau[0]:.6g}, "
+                f"{tau[1]:.6g}) N m, Δf + d = ({offset[0]:.6g}, {offset[1]:.6g}) rad/s²"
+            )
         out = self._last = self._read(state.t + self.dt)
         return out
+
+    def twist(self, state: PlantState) -> tuple[float, float]:
+        """(v [m/s], ω [rad/s]) of Q_r: the chassis' velocity along its heading, its yaw rate.
+
+        Read from MuJoCo for the state ``step`` last returned (a slipping robot's v is not
+        a φ̇1 + b θ̇); for any other state, eq. 7 of its rates.
+        """
+        if state is not self._last:
+            return self.model.speed(state.dphi1, state.dtheta), state.dtheta
+        vx, vy, _, _, _, dtheta = self._qvel.tolist()[:6]
+        return vx * math.cos(state.theta) + vy * math.sin(state.theta), dtheta
+
+    def wheel_rates(self, state: PlantState) -> tuple[float, float]:
+        """(φ̇1, φ̇2) [rad/s]: the hinges' rates for the state ``step`` last returned, else xvi."""
+        if state is not self._last:
+            return self.model.wheel_rates(state.dphi1, state.dtheta)
+        return float(self._qvel[_QV_LEFT]), float(self._qvel[_QV_RIGHT])
 
     def accelerations(
         self, tau: tuple[float, float], offset: tuple[float, float]
