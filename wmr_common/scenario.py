@@ -9,10 +9,11 @@ A scenario file names only what differs from the defaults::
     sim: {initial_pose: [-7.5, 0.0, 1.1071487177940904]}
     fcmac: {robust: sat}
 
-Each of ``robot``, ``sim``, ``planner``, ``fuzzy`` and ``fcmac`` is merged onto
+Each of ``robot``, ``sim``, ``planner``, ``fuzzy``, ``fcmac`` and ``mujoco`` (the MuJoCo
+plant's solver and contact options, used when ``sim.plant`` is ``mujoco``) is merged onto
 ``config/<name>.yaml`` and validated by that component's dataclass when it is built
 (:meth:`ScenarioDocs.build`): a node builds the configs it runs, the headless runner all
-five (``wmr_tracking.composition``).
+six (``wmr_tracking.composition``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from wmr_common.config import config_dir, load_component, load_yaml
 
 T = TypeVar("T")
 
-COMPONENTS: tuple[str, ...] = ("robot", "sim", "planner", "fuzzy", "fcmac")
+COMPONENTS: tuple[str, ...] = ("robot", "sim", "planner", "fuzzy", "fcmac", "mujoco")
 """The components a scenario configures, each with its ``config/<name>.yaml``."""
 SCENARIO_KEYS = ("name", "description", "paper", "t_end", *COMPONENTS)
 

@@ -1,6 +1,6 @@
-"""A scenario: the five component configs, composed from config/ plus a scenario file.
+"""A scenario: the six component configs, composed from config/ plus a scenario file.
 
-``load_scenario`` reads the scenario (``wmr_common.scenario``) and builds all five
+``load_scenario`` reads the scenario (``wmr_common.scenario``) and builds all six
 configs, each merged onto ``config/<name>.yaml`` and validated by its dataclass; the
 fuzzy rule table a config names comes from ``wmr_fuzzy.rule_tables``. The headless
 runner, the sweeps and the launcher read scenarios through this one function; a node
@@ -21,6 +21,8 @@ from wmr_fuzzy.compensator import FuzzyConfig
 from wmr_fuzzy.rule_tables import load_fuzzy
 from wmr_planner.spline import PlannerConfig
 from wmr_sim.dynamics import RobotConfig, SimConfig
+from wmr_sim.mujoco_config import MujocoConfig
+from wmr_sim.plant import check_plant
 
 if TYPE_CHECKING:
     from wmr_planner.reference import PublishedPlan
@@ -31,6 +33,7 @@ COMPONENTS: Mapping[str, type] = {
     "planner": PlannerConfig,
     "fuzzy": FuzzyConfig,
     "fcmac": FcmacConfig,
+    "mujoco": MujocoConfig,
 }
 if tuple(COMPONENTS) != COMPONENT_NAMES:
     raise ImportError(f"COMPONENTS {list(COMPONENTS)} differ from {list(COMPONENT_NAMES)}")
@@ -38,7 +41,11 @@ if tuple(COMPONENTS) != COMPONENT_NAMES:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One experiment: its name, optional end time [s] and the validated configs."""
+    """One experiment: its name, optional end time [s] and the validated configs.
+
+    ``mujoco`` holds the MuJoCo plant's options; they matter only when ``sim.plant`` is
+    ``mujoco``.
+    """
 
     name: str
     description: str
@@ -49,6 +56,7 @@ class Scenario:
     planner: PlannerConfig
     fuzzy: FuzzyConfig
     fcmac: FcmacConfig
+    mujoco: MujocoConfig
     source: str
 
     def steps(self, t_end: float | None = None, plan: PublishedPlan | None = None) -> int:
@@ -84,6 +92,7 @@ def load_scenario(
         key: docs.build(cls, key, load_fuzzy if key == "fuzzy" else None)
         for key, cls in COMPONENTS.items()
     }
+    check_plant(configs["sim"], configs["mujoco"])
     return Scenario(
         name=docs.name,
         description=docs.description,

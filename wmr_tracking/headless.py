@@ -4,7 +4,8 @@ It runs the same cores in the same order as the node graph: at each control step
 the plant's state at t_k is observed, the kinematic level (``fuzzy.controller``: fuzzy,
 kanayama or none) turns the reference and the pose into u_c, the dynamic level
 (``fcmac.controller``: fcmac, ctc or pi) turns u_c into torques, and the plant
-integrates them to t_{k+1}. The reference is rebuilt from the samples the planner node
+(``sim.plant``: appell or mujoco, ``wmr_sim.plant``) integrates them to t_{k+1}, with
+Δf + d(t) on top. The reference is rebuilt from the samples the planner node
 would publish, so the graph and this loop see the same numbers.
 """
 
@@ -23,11 +24,11 @@ from wmr_fuzzy.compensator import FuzzyCompensator
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan, ref_points
 from wmr_sim.dynamics import (
     DisturbanceStream,
-    Integrator,
     PlantState,
     RobotModel,
     acceleration_offset,
 )
+from wmr_sim.plant import make_plant
 from wmr_tracking.composition import Scenario
 from wmr_tracking.series import TrackingSeries
 
@@ -109,7 +110,7 @@ def run(scenario: Scenario, t_end: float | None = None, progress: Progress | Non
 
     fuzzy = FuzzyCompensator(scenario.fuzzy)
     controller = dynamic_controller(scenario.fcmac, model)
-    integrator = Integrator(model, dt, sim_cfg.substeps)
+    integrator = make_plant(model, sim_cfg, scenario.mujoco)
     cstate = controller.initial_state()
     plant: PlantState = sim_cfg.initial_state()
     poses = [plant]

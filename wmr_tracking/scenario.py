@@ -1,10 +1,12 @@
 """Command line: run one scenario headless and report its metrics.
 
     python -m wmr_tracking.scenario SCENARIO.yaml [--json FILE] [--plots DIR]
-                                    [--t-end SECONDS] [--no-fuzzy]
+                                    [--t-end SECONDS] [--no-fuzzy] [--set KEY=VALUE ...]
 
-SCENARIO is a path or the name of a file in config/scenarios. Installed as the
-executable ``scenario`` (``ros2 run wmr_tracking scenario fig9_a``).
+SCENARIO is a path or the name of a file in config/scenarios. ``--set`` changes one value
+by its dotted key (``wmr_tracking.overrides``; the value is YAML), e.g. ``--set
+sim.plant=mujoco --set mujoco.friction_sliding=0.5``. Installed as the executable
+``scenario`` (``ros2 run wmr_tracking scenario fig9_a``).
 """
 
 from __future__ import annotations
@@ -18,9 +20,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from wmr_tracking.composition import load_scenario
+from wmr_common.config import parse_yaml
+from wmr_sim.mujoco_config import MujocoUnstableError
 from wmr_tracking.headless import RunLog, run
 from wmr_tracking.metrics import format_table, run_results
+from wmr_tracking.overrides import scenario_with
 from wmr_tracking.progress import ProgressBar
 
 
@@ -70,6 +74,15 @@ def check_output(path: Path, option: str, directory: bool = False) -> None:
         raise ValueError(f"{option} {path}: cannot write in {folder} ({reason})") from None
 
 
+def dotted_setting(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--set`` as (dotted key, the value parsed as YAML); ValueError if not."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ValueError(f"--set {text!r}: expected KEY=VALUE, e.g. sim.plant=mujoco")
+    parsed = parse_yaml(f"value: {value}", f"--set {text!r}")
+    return key.strip(), parsed["value"]
+
+
 def run_metrics(log: RunLog) -> dict[str, Any]:
     """The README's metrics for a headless run, with the run's identity first."""
     return run_results(
@@ -96,10 +109,19 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="turn the fuzzy compensator off (dynamic level alone)",
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set one value by its dotted key (value in YAML), e.g. sim.plant=mujoco; repeatable",
+    )
     args = parser.parse_args(argv)
-    overrides = {"fuzzy": {"enabled": False}} if args.no_fuzzy else None
     try:
-        scenario = load_scenario(args.scenario, overrides)
+        overrides = dict(dotted_setting(text) for text in args.set)
+        if args.no_fuzzy:
+            overrides["fuzzy.enabled"] = False
+        scenario = scenario_with(args.scenario, overrides)
         if args.json:
             check_output(args.json, "--json")
         if args.plots:
@@ -107,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as err:
         print(f"scenario: {err}", file=sys.stderr)
         return 2
-    log = run(scenario, args.t_end, ProgressBar(scenario.name))
+    try:
+        log = run(scenario, args.t_end, ProgressBar(scenario.name))
+    except MujocoUnstableError as err:  # the MuJoCo plant lost the robot: no metrics
+        print(f"scenario: {err}", file=sys.stderr)
+        return 1
     results = run_metrics(log)
     print(format_table(results))
     if args.json:
