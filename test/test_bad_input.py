@@ -325,7 +325,7 @@ def test_sim_resumes_when_t_end_is_raised(harness: Harness) -> None:
     # the same torques without a stop give the same states, bit for bit
     state = load_scenario(None).sim.initial_state()
     for k in range(10):
-        state = sim.integrator.step(state, (tau(k), -tau(k)), (0.0, 0.0))
+        state = sim.plant.step(state, (tau(k), -tau(k)), (0.0, 0.0))
     assert (state.phi1, state.phi2) == resumed[-1]
 
 

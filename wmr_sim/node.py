@@ -1,5 +1,9 @@
 """sim_node: integrates the robot and publishes /clock, odom and joint_states.
 
+The plant is ``sim.plant`` (read-only): appell (eqs. 48-55) or mujoco (contacts; the
+scenario's ``mujoco`` component, config/mujoco.yaml). Odometry is Q_r's pose and twist
+(the MuJoCo chassis body's), joint_states the wheel joints' angles and rates.
+
 Subscribes ``wheel_torques_stamped`` (sensor_msgs/JointState efforts stamped with the
 state they answer; in lockstep an answer to any other state is ignored), or, in lockstep
 with ``lockstep_input:=plain``, ``wheel_torques`` (std_msgs/Float64MultiArray [left,
@@ -59,6 +63,7 @@ from wmr_ros.guard import Rejections
 from wmr_ros.node_config import ConfigRecord
 from wmr_ros.node_main import declared_scenario, run_nodes, scenario_config
 from wmr_ros.params import (
+    ConfigError,
     ConfigParameters,
     help_requested,
     node_help,
@@ -67,14 +72,15 @@ from wmr_ros.params import (
 from wmr_ros.qos import PLAN_QOS, STATE_QOS
 from wmr_sim.dynamics import (
     DisturbanceStream,
-    Integrator,
     PlantState,
     RobotConfig,
     RobotModel,
     SimConfig,
     acceleration_offset,
 )
+from wmr_sim.mujoco_config import MujocoConfig, MujocoUnstableError
 from wmr_sim.options import SimNodeOptions
+from wmr_sim.plant import make_plant
 from wmr_sim.realtime import RealtimeStats, TickAction, max_lag_steps, tick_action
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 
@@ -83,7 +89,7 @@ RECORDER_PROGRESS_TOPIC = "/wmr/recorder_progress"
 
 
 class SimNode(Node):
-    """The plant as a node; the integration itself is ``wmr_sim.dynamics``."""
+    """The plant as a node; the plant itself is ``wmr_sim.plant`` (``sim.plant``)."""
 
     def __init__(self, context: Context | None = None, **kwargs: object) -> None:
         super().__init__("sim_node", context=context, **kwargs)  # type: ignore[arg-type]
@@ -101,7 +107,15 @@ class SimNode(Node):
         refuse_unknown_parameters(self)
         cfg: SimConfig = self._sim_params.config
         self.period_ns = cfg.period_ns
-        self.integrator = Integrator(self.model, self.period_ns / 1e9, cfg.substeps)
+        # the scenario's mujoco component is built only for the MuJoCo plant (which alone
+        # imports mujoco): on the Appell plant the node never loads it
+        mujoco_cfg = (
+            scenario_config(scenario, MujocoConfig, "mujoco") if cfg.plant == "mujoco" else None
+        )
+        try:
+            self.plant = make_plant(self.model, cfg, mujoco_cfg)
+        except ValueError as err:
+            raise ConfigError(f"parameter scenario: {err}") from err
         self.disturbance = DisturbanceStream(cfg.disturbance_amplitude, cfg.disturbance_seed)
         self.state: PlantState = cfg.initial_state()
         self.k = 0
@@ -145,8 +159,8 @@ class SimNode(Node):
         if self.options.mode == "realtime":
             self.create_timer(self.period_ns / 1e9, self._realtime_tick, clock=steady)
         self.get_logger().info(
-            f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, scenario "
-            f"{scenario.name!r}, t_end {self.options.t_end:g} s"
+            f"sim_node: {self.options.mode} at {cfg.control_rate:g} Hz, plant {cfg.plant}, "
+            f"scenario {scenario.name!r}, t_end {self.options.t_end:g} s"
         )
         self.config_record = ConfigRecord(
             self,
@@ -154,6 +168,7 @@ class SimNode(Node):
             lambda: {
                 "sim": self._sim_params.config,
                 "robot": robot_cfg,
+                **({"mujoco": mujoco_cfg} if mujoco_cfg is not None else {}),
                 "sim_node": self.options,
             },
         )
@@ -247,7 +262,7 @@ class SimNode(Node):
                 self.options.frame_id,
                 self.options.child_frame_id,
                 (s.x, s.y, s.theta),
-                (self.model.speed(s.dphi1, s.dtheta), s.dtheta),
+                self.plant.twist(s),
             )
         )
         self.pub_joints.publish(
@@ -255,7 +270,7 @@ class SimNode(Node):
                 ns,
                 (self.options.left_joint, self.options.right_joint),
                 (s.phi1, s.phi2),
-                self.model.wheel_rates(s.dphi1, s.dtheta),
+                self.plant.wheel_rates(s),
                 self.tau,
             )
         )
@@ -266,8 +281,15 @@ class SimNode(Node):
         if self.finished:
             return
         offset = acceleration_offset(self._sim_params.config.delta_f, self.disturbance.at(self.k))
+        try:
+            state = self.plant.step(self.state, tau, offset)
+        except MujocoUnstableError as err:  # the run is lost: stop, as at t_end, and say why
+            self.finished = True
+            self.get_logger().error(f"{err}; the sim stops at t = {self.t_ns / 1e9:g} s")
+            self._publish_status()
+            return
         self.tau = tau
-        self.state = self.integrator.step(self.state, tau, offset)
+        self.state = state
         self.k += 1
         t_end = self.options.t_end
         if self._recorder_behind():
