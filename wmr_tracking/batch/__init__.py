@@ -63,7 +63,7 @@ KNOWN_FIELDS: dict[str, frozenset[str]] = {
     ),
     "sim": frozenset(
         {"control_rate", "substeps", "initial_pose", "delta_f", "disturbance_amplitude"}
-        | {"disturbance_seed"}
+        | {"disturbance_seed", "plant"}
     ),
     "robot": frozenset(f.name for f in dataclasses.fields(RobotConfig)),
 }
@@ -84,6 +84,8 @@ def supports(scenario: Scenario) -> str | None:
         unknown = sorted({f.name for f in dataclasses.fields(cls)} - KNOWN_FIELDS[name])
         if unknown:
             return f"{name}.{unknown[0]}: an option the batched loop does not know"
+    if scenario.sim.plant != "appell":
+        return f"sim.plant {scenario.sim.plant}: the batched loop runs the Appell plant only"
     if scenario.fcmac.adapt_g:
         return "fcmac.adapt_g true: the batched loop has no Ĝ adaptation (eq. 34)"
     kin = scenario.fuzzy.controller

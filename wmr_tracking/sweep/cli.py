@@ -155,7 +155,11 @@ def main(argv: list[str] | None = None) -> int:
         t_end = args.t_end if args.t_end is not None else sweep.t_end
         base = base_scenario(sweep, sweep_file)
         specs = expand(sweep, fingerprint(base, t_end))
-        chosen = engine.resolve_engine(args.engine, build_all(base, specs))
+        chosen = engine.resolve_engine(
+            args.engine,
+            build_all(base, specs),
+            notice=lambda line: print(f"sweep: {line}", file=sys.stderr, flush=True),
+        )
         check_output(out, "--out", directory=True)
         header = results.columns(sweep.keys, metric_keys(base))
         if csv_path.exists() and csv_path.stat().st_size > 0:

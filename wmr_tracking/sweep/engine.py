@@ -97,10 +97,14 @@ def run_chunk(
         return [run_one(base, t_end, s) for s in specs]
 
 
-def resolve_engine(name: str, scenarios: Sequence[Scenario]) -> str:
+def resolve_engine(
+    name: str, scenarios: Sequence[Scenario], notice: Callable[[str], None] | None = None
+) -> str:
     """``scalar`` or ``batched`` for ``--engine name``; ``ValueError`` if batched cannot run.
 
-    ``auto`` is batched when ``wmr_tracking.batch`` is there and supports every scenario.
+    ``auto`` is batched when ``wmr_tracking.batch`` is there and supports every scenario;
+    when a scenario is one it cannot run (the MuJoCo plant, Ĝ adaptation), ``auto`` is
+    ``scalar`` and ``notice`` gets the reason, in one line.
     """
     if name not in ENGINES:
         raise ValueError(f"--engine must be one of {list(ENGINES)}, got {name!r}")
@@ -118,6 +122,8 @@ def resolve_engine(name: str, scenarios: Sequence[Scenario]) -> str:
         if reason:
             if name == "batched":
                 raise ValueError(f"--engine batched: {reason}")
+            if notice is not None:
+                notice(f"the scalar loop runs these runs ({reason})")
             return "scalar"
     return "batched"
 

@@ -11,6 +11,7 @@ to it. No rclpy here.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import sys
@@ -43,6 +44,12 @@ WORKER_SEED_STRIDE = 1_000_003
 """Worker i of a ``--workers`` run seeds its sampler ``seed + done + i * stride``."""
 
 
+@functools.cache
+def say_once(line: str) -> None:
+    """``line`` on stderr as ``tune: line``, once per process (the engine's fallback)."""
+    print(f"tune: {line}", file=sys.stderr, flush=True)
+
+
 def evaluate(
     scenarios: Sequence[Scenario], t_end: float | None, engine: str = "scalar"
 ) -> list[dict[str, Any]]:
@@ -55,7 +62,7 @@ def evaluate(
     from wmr_tracking.overrides import metrics_row
     from wmr_tracking.sweep.engine import resolve_engine
 
-    if resolve_engine(engine, scenarios) == "batched":
+    if resolve_engine(engine, scenarios, notice=say_once) == "batched":
         from wmr_tracking.batch import run_batch
 
         return [metrics_row(m) for m in run_batch(scenarios, t_end)]
