@@ -445,7 +445,8 @@ class GraphRun:
         The run's end is the sim's own report (``/wmr/sim_status``), never a stamp seen on
         a topic. Then the observer waits for every message of every step, and with
         ``record``, for the recorder's progress to reach the end (progress on a terminal).
-        RuntimeError if a child fails or ``timeout`` [s] passes; StopRequestedError on a stop.
+        RuntimeError if a child fails, the sim reports that it stopped before the end, or
+        ``timeout`` [s] passes; StopRequestedError on a stop.
         """
         from wmr_ros.node_main import make_executor
 
@@ -471,6 +472,12 @@ class GraphRun:
             _check(children, self.stop)
             if shown is not None:
                 shown.update(now, observer.last_ns)
+            status = observer.sim_status
+            if status is not None and status.finished and status.t_ns < self.end_ns:
+                raise RuntimeError(
+                    f"the sim stopped at t = {status.t_ns / 1e9:.3f} s of {self.end:g} s "
+                    "(the MuJoCo plant lost the robot? see sim_node's log)"
+                )
             if time.monotonic() - wall0 > timeout:
                 raise RuntimeError(
                     f"timed out after {timeout:g} s at sim time "
