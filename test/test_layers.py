@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
 import pkgutil
 import re
 import subprocess
@@ -31,7 +32,8 @@ PURE = (
     "wmr_planner.spline", "wmr_planner.timing", "wmr_planner.reference", "wmr_planner.untimed",
     "wmr_planner.options", "wmr_fuzzy.compensator", "wmr_fuzzy.options",
     "wmr_fcmac.controller", "wmr_fcmac.options",
-    "wmr_sim.dynamics", "wmr_sim.realtime", "wmr_sim.options",
+    "wmr_sim.dynamics", "wmr_sim.realtime", "wmr_sim.options", "wmr_sim.plant",
+    "wmr_sim.mujoco_config",
     "wmr_tracking.nodes", "wmr_tracking.composition", "wmr_tracking.headless",
     "wmr_tracking.metrics", "wmr_tracking.scenario", "wmr_tracking.progress",
     "wmr_tracking.sweep.spec", "wmr_tracking.sweep.engine", "wmr_tracking.sweep.results",
@@ -64,13 +66,13 @@ def test_node_configs_are_each_nodes_core_config_and_options() -> None:
         assert type(core).__name__.lower().startswith(spec.component)
 
 
-def test_the_cores_the_registry_and_the_headless_runner_load_no_rclpy() -> None:
+def test_the_cores_the_registry_and_the_headless_runner_load_no_rclpy_nor_mujoco() -> None:
     code = (
         "import importlib, sys\n"
         f"for name in {PURE!r}:\n"
         "    importlib.import_module(name)\n"
         "loaded = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('rclpy', 'rosbags', 'matplotlib'))\n"
+        "('rclpy', 'rosbags', 'matplotlib', 'mujoco') or m == 'wmr_sim.mujoco_plant')\n"
         "print(loaded)\n"
     )
     done = subprocess.run(
@@ -126,7 +128,17 @@ def test_the_parameter_names_read_from_config_are_the_config_fields() -> None:
         ("wmr_planner.node", ("wmr_fuzzy", "wmr_fcmac", "wmr_sim", "wmr_tracking")),
         ("wmr_fuzzy.node", ("wmr_fcmac", "wmr_tracking", "wmr_planner.node")),
         ("wmr_fcmac.node", ("wmr_fuzzy", "wmr_tracking", "wmr_planner.node", "wmr_sim.node")),
-        ("wmr_sim.node", ("wmr_planner", "wmr_fuzzy", "wmr_fcmac", "wmr_tracking")),
+        (
+            "wmr_sim.node",
+            (
+                "wmr_planner",
+                "wmr_fuzzy",
+                "wmr_fcmac",
+                "wmr_tracking",
+                "mujoco",
+                "wmr_sim.mujoco_plant",
+            ),
+        ),
     ],
 )
 def test_a_node_loads_only_the_packages_it_runs(node: str, absent: tuple[str, ...]) -> None:
@@ -138,3 +150,39 @@ def test_a_node_loads_only_the_packages_it_runs(node: str, absent: tuple[str, ..
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout == "[]\n"
+
+
+SIM_NODE_LOADS = (
+    "import sys, rclpy\n"
+    "from rclpy.context import Context\n"
+    "from rclpy.parameter import Parameter\n"
+    "from wmr_sim.node import SimNode\n"
+    "context = Context()\n"
+    "rclpy.init(context=context)\n"
+    "node = SimNode(context, parameter_overrides=[Parameter('scenario', value=sys.argv[1])])\n"
+    "print(type(node.plant).__name__, 'mujoco' in sys.modules, "
+    "'wmr_sim.mujoco_plant' in sys.modules)\n"
+    "node.destroy_node()\n"
+    "rclpy.shutdown(context=context)\n"
+)
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize(
+    ("plant", "expected"),
+    [("appell", "Integrator False False"), ("mujoco", "MujocoPlant True True")],
+)
+def test_sim_node_loads_mujoco_only_to_run_the_mujoco_plant(
+    plant: str, expected: str, tmp_path: Path
+) -> None:
+    from test.rosgraph import fresh_domain
+
+    scenario = tmp_path / f"{plant}.yaml"
+    scenario.write_text(f"name: {plant}\nsim: {{plant: {plant}}}\n", encoding="utf-8")
+    env = {**os.environ, "ROS_DOMAIN_ID": str(fresh_domain())}
+    done = subprocess.run(
+        [sys.executable, "-c", SIM_NODE_LOADS, str(scenario)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == expected
