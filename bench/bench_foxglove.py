@@ -4,7 +4,7 @@
 
 Runs the scenario on the four-process graph (the launcher's ``run_graph``), alternately
 without and with ``--foxglove`` (the bridge on 127.0.0.1, a free port) and a client
-subscribed to every channel (``test/foxglove_client.py``, in a thread of this process),
+subscribed to every channel (``test/foxglove_client.py``, in a process of its own),
 ``--rounds`` times each, and prints each run's steps/s (first state to last, start-up
 excluded), the load average, and what the client received; then the medians and how
 much slower the graph was with the bridge. The yardstick is the headless loop's
@@ -16,22 +16,17 @@ script say so and exit 1.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import socket
 import statistics
+import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
-from websockets.exceptions import ConnectionClosed
-
-# the checkout, and test/ for its protocol client
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from foxglove_client import FoxgloveClient
 
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.headless import run
@@ -44,46 +39,58 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-class ClientThread:
-    """A protocol client that subscribes to every channel as it is advertised, and counts."""
+CLIENT = """
+import json, signal, sys, threading, time
+sys.path.insert(0, sys.argv[2])
+from foxglove_client import FoxgloveClient
+from websockets.exceptions import ConnectionClosed
+
+stop = threading.Event()
+signal.signal(signal.SIGTERM, lambda *_: stop.set())
+c = FoxgloveClient(sys.argv[1])
+odom, error = False, None
+try:
+    c.connect(timeout=120.0)
+    while not stop.is_set():
+        fresh = [i for i in c.channels if i not in c.subscribed.values()]
+        if fresh:
+            c.subscribe(fresh)
+            odom = odom or "/odom" in {c.channels[i].topic for i in fresh}
+        known = len(c.channels)
+        c.pump(lambda n=known: stop.is_set() or len(c.channels) != n, 0.5)
+except ConnectionClosed:
+    pass  # the launcher stopped the bridge at the run's end
+except BaseException as exc:
+    error = repr(exc)
+finally:
+    c.close()
+received = sum(len(v) for v in c.received.values())
+print(json.dumps({"channels": len(c.subscribed), "messages": received, "odom": odom,
+                  "error": error}))
+"""
+
+
+class ClientProcess:
+    """A protocol client in its own process (not this one's GIL), subscribed to every channel."""
 
     def __init__(self, port: int) -> None:
-        self.client = FoxgloveClient(f"ws://127.0.0.1:{port}")
-        self.stop = threading.Event()
-        self.error: BaseException | None = None
-        self.subscribed_at: float | None = None
-        self._thread = threading.Thread(target=self._run, daemon=True)
+        test_dir = str(Path(__file__).resolve().parents[1] / "test")
+        self.popen = subprocess.Popen(
+            [sys.executable, "-c", CLIENT, f"ws://127.0.0.1:{port}", test_dir],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        self.report: dict[str, object] = {}
 
-    def __enter__(self) -> ClientThread:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop.set()
-        self._thread.join(timeout=30.0)
-
-    def _run(self) -> None:
-        c = self.client
+    def finish(self) -> None:
+        """Wait for the client (it ends when the bridge closes), stopping it if it does not."""
         try:
-            c.connect(timeout=120.0)
-            while not self.stop.is_set():
-                fresh = [i for i in c.channels if i not in c.subscribed.values()]
-                if fresh:
-                    c.subscribe(fresh)
-                    if "/odom" in {c.channels[i].topic for i in fresh}:
-                        self.subscribed_at = time.monotonic()
-                known = len(c.channels)
-                c.pump(lambda n=known: self.stop.is_set() or len(c.channels) != n, 0.5)  # type: ignore[misc]
-        except ConnectionClosed:
-            pass  # the launcher stopped the bridge at the run's end
-        except BaseException as exc:  # reported by the main thread
-            self.error = exc
-        finally:
-            c.close()
-
-    def counts(self) -> tuple[int, int]:
-        """(channels subscribed, messages received)."""
-        return len(self.client.subscribed), sum(len(v) for v in self.client.received.values())
+            out, _ = self.popen.communicate(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            self.popen.terminate()
+            out, _ = self.popen.communicate(timeout=30.0)
+        lines = out.strip().splitlines()
+        self.report = json.loads(lines[-1]) if lines else {"error": "no report"}
 
 
 def main() -> int:
@@ -108,27 +115,25 @@ def main() -> int:
     for round_ in range(args.rounds):
         for with_bridge in (False, True):
             port = free_port() if with_bridge else None
-            client = ClientThread(port) if port is not None else None
-            if client is not None:
-                client.__enter__()
+            client = ClientProcess(port) if port is not None else None
             try:
                 results, _ = run_graph(
                     args.scenario, t_end=args.t_end, timeout=900.0, foxglove=port
                 )
             finally:
                 if client is not None:
-                    client.__exit__(None, None, None)
+                    client.finish()
             rate = float(results["steps_per_s"])
             rates[with_bridge].append(rate)
             name = f"{'with' if with_bridge else 'without'} bridge, round {round_ + 1}"
             seen = ""
             if client is not None:
-                channels, messages = client.counts()
-                seen = f"{channels} channels, {messages:,} messages"
-                if client.error is not None:
-                    seen += f"; client failed: {client.error!r}"
-                    failures.append(f"{name}: the client failed ({client.error!r})")
-                elif client.subscribed_at is None:
+                got = client.report
+                seen = f"{got.get('channels')} channels, {got.get('messages', 0):,} messages"
+                if got.get("error"):
+                    seen += f"; client failed: {got['error']}"
+                    failures.append(f"{name}: the client failed ({got['error']})")
+                elif not got.get("odom"):
                     failures.append(f"{name}: the client never subscribed to /odom")
             if results["steps_missing"] or results.get("unanswered_steps"):
                 failures.append(f"{name}: not the complete lockstep run")
