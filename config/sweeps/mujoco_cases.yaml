@@ -1,7 +1,7 @@
 # compare_cases on the MuJoCo plant (sim.plant: mujoco, μ = 1): each controller pair from
-# the start of the path under Cases IV-V's Δf = 20 and d(t) = 10·rand (case_V_sat's), 3
+# the start of the path under Cases IV-V's Δf = 20 and d(t) = 10·rand (case_V_sat's), 10
 # disturbance seeds (compare_cases has 50: the full size is 400 runs of 114.9 s), 30 s a
-# run: 8 × 3 = 24 runs. mujoco_cases_nominal is the same without Δf and d(t).
+# run: 8 × 10 = 80 runs. mujoco_cases_nominal is the same without Δf and d(t).
 name: mujoco_cases
 scenario: case_V_sat
 t_end: 30
@@ -17,4 +17,4 @@ variants:
 group_by: [variant]
 grid:
   sim.plant: [mujoco]
-  sim.disturbance_seed: [0, 1, 2]
+  sim.disturbance_seed: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]

@@ -1,13 +1,11 @@
 # The README's controller pairs on the MuJoCo plant (sim.plant: mujoco, docs/mujoco.md),
 # where friction decides whether the wheels roll, with Δf = d(t) = 0: the mismatch between
 # the controllers' model (eqs. 48-55, rolling without slip) and the plant is the plant
-# alone. The first 10 of compare_fig9's 20 initial postures (the same seed and ranges: a
-# count of 20 gives these 10 and 10 more) at three ground-wheel friction coefficients μ,
-# 30 s a run (not the plan's 114.9 s). d(t) = 0 makes the disturbance seed irrelevant, so
-# one seed stands for compare_fig9's ten. 6 × 3 × 10 = 180 runs, 4-20 s each on one core
-# of the shared 2-core machine (the scalar loop: the batched one runs the Appell plant
-# only). The full size (count: 20, t_end: null, μ in 0.2, 0.4, 0.6, 0.8, 1.0) is 600 runs
-# of 114.9 s.
+# alone. compare_fig9's 20 initial postures (the same seed and ranges) at five
+# ground-wheel friction coefficients μ, 30 s a run (not the plan's 114.9 s). d(t) = 0
+# makes the disturbance seed irrelevant, so one seed stands for compare_fig9's ten.
+# 6 × 5 × 20 = 600 runs on the scalar loop (the batched one runs the Appell plant only);
+# a run the plant loses ends there, as an error row.
 name: mujoco_friction
 scenario: fig9_a
 t_end: 30
@@ -23,9 +21,9 @@ grid:
   sim.plant: [mujoco]
   sim.delta_f: [[0.0, 0.0]]            # the paper's uncertainty off
   sim.disturbance_amplitude: [0.0]     # and its disturbance
-  mujoco.friction_sliding: [1.0, 0.5, 0.2]   # μ; 1.0 is config/mujoco.yaml's
-random:                   # the first 10 initial postures of compare_fig9
-  count: 10
+  mujoco.friction_sliding: [1.0, 0.8, 0.6, 0.4, 0.2]   # μ; 1.0 is config/mujoco.yaml's
+random:                   # the 20 initial postures of compare_fig9
+  count: 20
   seed: 9
   uniform:
     sim.initial_pose.0: [-17.5, -7.5]   # x_r(0) [m]
