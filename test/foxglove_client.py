@@ -178,6 +178,10 @@ class FoxgloveClient:
                     connect(
                         self.url, subprotocols=list(SUBPROTOCOLS), open_timeout=5.0,  # type: ignore[arg-type]
                         max_size=None,
+                        # no keepalive pings: on a loaded machine the server's pong queues
+                        # behind the data this client has not read yet, past websockets'
+                        # 20 s ping timeout (seen at load 5); the tests keep their own deadlines
+                        ping_interval=None,
                     )
                 )  # fmt: skip
                 return
