@@ -80,6 +80,12 @@ def test_the_four_nodes_report_ok_while_tracking(harness: Harness, tmp_path: Pat
     harness.spin_until(lambda: sim.k >= 100, "the sim stepping", 120.0)
     for name in NAMES:
         statuses.wait_level(name, OK, "OK while stepping")
+    # a report from before the first step says OK with 0 steps: wait for one made since
+    harness.spin_until(
+        lambda: (s := statuses.last(NAMES[1])) is not None and values(s)["steps"] != "0",
+        "a fuzzy_node report with steps",
+        30.0,
+    )
     planner = values(statuses.last(NAMES[0]))
     assert planner["plan published"] == "yes" and float(planner["length [m]"]) > 1.0
     assert float(planner["duration [s]"]) > 10.0
