@@ -98,6 +98,8 @@ def _check(client: FoxgloveClient, output: Any) -> None:
     found: list[tuple[Any, dict[str, Any]]] = []
 
     def ready() -> bool:
+        # a channel the bridge advertises again (a new id) is subscribed again, as a viewer does
+        client.subscribe(list(client.channels))
         pair = odom_and_transform() if "/foxglove/robot" in client.received else None
         if pair is not None:
             found.append(pair)
