@@ -207,15 +207,7 @@ class _Reader:
             self.slack += _SLACK
         if not n:
             return ()
-        pos = self.pos + (-(self.pos - 4) % 8)
-        try:
-            values: tuple[float, ...] = struct.unpack_from(
-                f"{self.structs['d'].format[0]}{n}d", self.data, pos
-            )
-        except struct.error:
-            raise ValueError(f"{self.what}: the message ends early") from None
-        self.pos = pos + 8 * n
-        return values
+        return self.doubles(n)
 
     def doubles(self, n: int) -> tuple[float, ...]:
         """``n`` float64 of a fixed-size array (a covariance)."""
