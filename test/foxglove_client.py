@@ -166,6 +166,8 @@ class FoxgloveClient:
     """subscription id -> channel id."""
     received: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
     """topic -> [(log time [ns], payload)]."""
+    log: list[str] = field(default_factory=list)
+    """What a failing test shows: status messages, unadvertised channels, stray data."""
     _next_subscription: int = 1
     _stack: ExitStack = field(default_factory=ExitStack)
 
@@ -208,7 +210,10 @@ class FoxgloveClient:
                     )  # fmt: skip
             elif doc.get("op") == "unadvertise":
                 for cid in doc["channelIds"]:
-                    self.channels.pop(cid, None)
+                    gone = self.channels.pop(cid, None)
+                    self.log.append(f"unadvertised {cid} ({gone.topic if gone else '?'})")
+            elif doc.get("op") == "status":
+                self.log.append(f"status {doc.get('level')}: {doc.get('message')}")
             return
         if frame and frame[0] == MESSAGE_DATA:
             sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
@@ -216,6 +221,8 @@ class FoxgloveClient:
             if cid is not None and cid in self.channels:
                 topic = self.channels[cid].topic
                 self.received.setdefault(topic, []).append((log_time, bytes(frame[13:])))
+            elif len(self.log) < 50:
+                self.log.append(f"data for subscription {sub_id} (channel {cid}): not ours")
 
     def pump(self, until: Callable[[], bool], timeout: float) -> bool:
         """Read frames until ``until()`` or ``timeout`` [s]; whether ``until()`` came true."""

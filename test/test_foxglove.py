@@ -67,8 +67,13 @@ def test_a_protocol_client_sees_every_topic_and_the_robot_where_odometry_says(
             client.connect(timeout=120.0)
         except OSError:
             pytest.fail(f"no server on port {port}:\n{proc.output()}")
+        def output() -> str:
+            bridge = tmp_path / "logs" / "foxglove_bridge.log"
+            log = bridge.read_text(errors="replace") if bridge.exists() else "(no bridge log)"
+            return f"{proc.output()}\n--- foxglove_bridge.log ---\n{log}"
+
         try:
-            _check(client, proc.output)
+            _check(client, output)
         finally:
             client.close()
 
@@ -83,30 +88,36 @@ def _check(client: FoxgloveClient, output: Any) -> None:
     )
     client.subscribe(list(client.channels))
 
-    def odom_and_transform() -> tuple[Any, dict[str, Any]] | None:
-        odoms = {}
-        for _, payload in client.received.get("/odom", []):
-            msg = decode_cdr(client.channel("/odom"), payload)
-            odoms[stamp_ns(msg.header.stamp)] = msg
-        for _, payload in client.received.get("/foxglove/transform", []):
-            tf = decode_proto(client.channel("/foxglove/transform"), payload)
-            ns = proto_stamp_ns(tf.get("timestamp", {}))
-            if ns in odoms and ns > 0:
-                return odoms[ns], tf
-        return None
-
+    odoms: dict[int, Any] = {}
+    tfs: dict[int, dict[str, Any]] = {}
+    seen = {"/odom": 0, "/foxglove/transform": 0}
     found: list[tuple[Any, dict[str, Any]]] = []
 
     def ready() -> bool:
         # a channel the bridge advertises again (a new id) is subscribed again, as a viewer does
         client.subscribe(list(client.channels))
-        pair = odom_and_transform() if "/foxglove/robot" in client.received else None
-        if pair is not None:
-            found.append(pair)
+        # each payload is decoded once: a loaded client that decodes all again on each
+        # frame falls behind the server
+        for _, payload in client.received.get("/odom", [])[seen["/odom"] :]:
+            msg = decode_cdr(client.channel("/odom"), payload)
+            odoms[stamp_ns(msg.header.stamp)] = msg
+        seen["/odom"] = len(client.received.get("/odom", []))
+        for _, payload in client.received.get("/foxglove/transform", [])[
+            seen["/foxglove/transform"] :
+        ]:
+            tf = decode_proto(client.channel("/foxglove/transform"), payload)
+            tfs[proto_stamp_ns(tf.get("timestamp", {}))] = tf
+        seen["/foxglove/transform"] = len(client.received.get("/foxglove/transform", []))
+        if not found and "/foxglove/robot" in client.received:
+            found.extend((odoms[ns], tfs[ns]) for ns in sorted(odoms.keys() & tfs.keys()) if ns > 0)
         return bool(found) and "/plan" in client.received and "/foxglove/plan" in client.received
 
     assert client.pump(ready, 60.0), (
-        f"received { ({t: len(v) for t, v in client.received.items()}) }\n{output()}"
+        f"received { ({t: len(v) for t, v in client.received.items()}) }\n"
+        f"channels: { sorted((c.id, c.topic) for c in client.channels.values()) }\n"
+        f"subscribed: {client.subscribed}\n"
+        + "\n".join(client.log)
+        + f"\n{output()}"
     )
     odom, tf = found[0]
 

@@ -77,23 +77,33 @@ class Forwarded:
 class Listener(ServerListener):
     """Notes which channels a client subscribed to, for the bridge loop to resend to.
 
-    Called from the SDK's own thread; the loop takes the set (no SDK call in here). The
-    other callbacks are the protocol's, which do nothing.
+    Called from the SDK's own thread; the loop takes the set and the events (no SDK call
+    and no logging in here). The other callbacks are the protocol's, which do nothing.
     """
 
     def __init__(self) -> None:
         self.pending: set[int] = set()
         self.subscriptions = 0
+        self.events: list[str] = []
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         """A client subscribed to ``channel``."""
-        del client
         self.subscriptions += 1
         self.pending.add(int(channel.id))
+        self.events.append(f"client {client.id} subscribed to {channel.topic} ({channel.id})")
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        """A client unsubscribed from ``channel`` (or left, or the channel went)."""
+        self.events.append(f"client {client.id} unsubscribed from {channel.topic} ({channel.id})")
 
     def take(self) -> set[int]:
         """The channel ids subscribed to since the last call."""
         out, self.pending = self.pending, set()
+        return out
+
+    def take_events(self) -> list[str]:
+        """What clients did since the last call, one line each."""
+        out, self.events = self.events, []
         return out
 
 
@@ -291,7 +301,7 @@ class FoxgloveBridge:
         self.forwarded[topic] = item
         self._by_channel[int(channel.id())] = item
         mode = "latched" if latched else "best effort"
-        self._log.info(f"forwarding {topic} [{type_name}] {mode}")
+        self._log.info(f"forwarding {topic} [{type_name}] {mode} on channel {channel.id()}")
 
     # --- taking and forwarding ---------------------------------------------------------
 
@@ -431,6 +441,9 @@ class FoxgloveBridge:
             self.scene()
         if self.listener.pending:
             self.resend(self.listener.take())
+        if self.listener.events:
+            for line in self.listener.take_events():
+                self._log.info(line)
 
     def destroy(self) -> None:
         """Destroy the node (the channels go with the process)."""
@@ -448,6 +461,7 @@ def serve(
 ) -> FoxgloveBridge:
     """Start the server, run the bridge until ``should_stop()``, stop the server."""
     fg = _fg()
+    fg.set_log_level("WARNING")  # the SDK's own warnings (a slow client, a bad request)
     listener = Listener()
     server = fg.start_server(
         name="wmr_tracking", host=config.host, port=config.port, server_listener=listener
