@@ -67,6 +67,7 @@ def test_a_protocol_client_sees_every_topic_and_the_robot_where_odometry_says(
             client.connect(timeout=120.0)
         except OSError:
             pytest.fail(f"no server on port {port}:\n{proc.output()}")
+
         def output() -> str:
             bridge = tmp_path / "logs" / "foxglove_bridge.log"
             log = bridge.read_text(errors="replace") if bridge.exists() else "(no bridge log)"
@@ -114,10 +115,8 @@ def _check(client: FoxgloveClient, output: Any) -> None:
 
     assert client.pump(ready, 60.0), (
         f"received { ({t: len(v) for t, v in client.received.items()}) }\n"
-        f"channels: { sorted((c.id, c.topic) for c in client.channels.values()) }\n"
-        f"subscribed: {client.subscribed}\n"
-        + "\n".join(client.log)
-        + f"\n{output()}"
+        f"channels: {sorted((c.id, c.topic) for c in client.channels.values())}\n"
+        f"subscribed: {client.subscribed}\n" + "\n".join(client.log) + f"\n{output()}"
     )
     odom, tf = found[0]
 
