@@ -231,6 +231,24 @@ def test_lockstep_reproduces_headless(
     assert np.hypot(series.x[-1] - series.x[0], series.y[-1] - series.y[0]) > 0.1
 
 
+def test_runs_one_after_another_in_one_process_each_see_every_step(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A benchmark calls ``run_graph`` again and again: no run may leave its observer behind.
+
+    Runs that did (shut their context down but left the observer node alive) left its
+    subscriptions on the graph; a later run's sim counted them as subscribers and stepped
+    before the new observer matched: 1,335 and 88 of 3,000 steps missing in two of five
+    runs of 3 s, none in the first two. Four runs catch that in about half of the tries
+    (one of two on the old code); the fixed code has never missed a step here.
+    """
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(fresh_domain()))
+    for i in range(4):
+        (tmp_path / str(i)).mkdir()
+        results, _ = run_graph("fig9_a", t_end=3.0, timeout=600.0, log_dir=tmp_path / str(i))
+        assert (results["steps"], results["steps_missing"]) == (3000, 0), f"run {i + 1}"
+
+
 # ---- 4. a controller killed mid-run and restarted -------------------------------------
 
 

@@ -508,10 +508,14 @@ class GraphRun:
         bad = {n: c for n, c in codes.items() if c != 0}
         if bad:
             print(f"launcher: children exited with {bad}", file=sys.stderr)
-        for node in self.composed:
-            node.destroy_node()
         self.executor.shutdown(timeout_sec=1.0)
+        # destroyed, not only shut down: a node outlives its context's shutdown, and with
+        # it its DDS endpoints, which a later run's sim in this process would count as
+        # subscribers and start stepping before the new observer matched
+        for node in [*self.composed, *([self.observer] if self.observer is not None else [])]:
+            node.destroy_node()
         try_shutdown(context=self.context)
+        self.context.destroy()
 
 
 def _recording(node: Any) -> bool:
