@@ -15,9 +15,10 @@ The rules (the pages' ```sh blocks are the source, so the two cannot drift apart
   README's paths relative to the repository's root resolve, and everything the commands
   write (``runs/``, ``figs/``) lands in the temporary directory, not in the repository.
 - **Time**: where a command would run a whole scenario, a short one is substituted:
-  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario``, ``sweep`` or
-  ``params_file`` command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S`` becomes
-  ``t_end:=1.0``, and ``tune``'s ``--trials N`` becomes ``--trials 2``; a ``sweep`` or
+  every ``--t-end S`` becomes ``--t-end 0.3``, a launcher, ``scenario``, ``sweep``, ``tune``
+  or ``params_file`` command without one gets ``--t-end 0.3``, sim_node's ``t_end:=S``
+  becomes ``t_end:=1.0``, ``tune``'s ``--trials N`` becomes ``--trials 2``, a ``sweep``
+  runs its first 6 runs only (``--limit 6``; ``test_sweep`` covers whole sweeps); a ``sweep`` or
   ``tune`` without ``--engine`` gets ``--engine scalar`` (numba's first compile takes
   minutes on a slow machine; ``test_batch`` covers the batched loop).
 - **Long-running commands**: a line that says "until Ctrl-C" runs in the background (a
@@ -52,6 +53,8 @@ PAGES = ("README.md", "docs/usage.md", "docs/bags.md", "docs/sweeps_tuning.md", 
 SET_UP = {"make demo", "make test"}
 T_END = "0.3"
 TRIALS = "2"
+LIMIT = "6"
+"""Runs of a documented sweep that the test runs (the sweeps of results.md have up to 1,200)."""
 SIM_T_END = "1.0"
 LONG_RUNNING = "until Ctrl-C"
 LINGER_S = 3.0
@@ -91,10 +94,16 @@ def shortened(line: str) -> str:
     out = re.sub(r"\bt_end:=\S+", f"t_end:={SIM_T_END}", out)
     out = re.sub(r"--trials\s+\d+", f"--trials {TRIALS}", out)
     if (
-        re.search(r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep|params_file))\s", out)
+        re.search(
+            r"(launch/tracking\.py|lib/wmr_tracking/(scenario|sweep|tune|params_file))\s", out
+        )
         and "--t-end" not in out
     ):
         out = _append(out, f"--t-end {T_END}")
+    if re.search(r"lib/wmr_tracking/sweep\s", out):
+        out = re.sub(r"--limit\s+\d+", f"--limit {LIMIT}", out)
+        if "--limit" not in out:
+            out = _append(out, f"--limit {LIMIT}")
     if re.search(r"lib/wmr_tracking/(sweep|tune)\s", out) and "--engine" not in out:
         out = _append(out, "--engine scalar")
     return out
@@ -255,9 +264,15 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
         ".venv/bin/python launch/tracking.py --scenario x --t-end 0.3  # four"
     )
     assert shortened(".venv/lib/wmr_tracking/sweep s.yaml --out d  # c") == (
-        ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3 --engine scalar  # c"
+        ".venv/lib/wmr_tracking/sweep s.yaml --out d --t-end 0.3 --limit 6 --engine scalar  # c"
+    )
+    assert shortened(".venv/lib/wmr_tracking/sweep s --limit 50 --out d --engine auto") == (
+        ".venv/lib/wmr_tracking/sweep s --limit 6 --out d --engine auto --t-end 0.3"
     )
     assert shortened("tune x --trials 300 --out d") == "tune x --trials 2 --out d"
+    assert shortened(".venv/lib/wmr_tracking/tune x --trials 300 --out d  # c") == (
+        ".venv/lib/wmr_tracking/tune x --trials 2 --out d --t-end 0.3 --engine scalar  # c"
+    )
     assert shortened(".venv/lib/wmr_tracking/params_file s -o f.yaml  # c") == (
         ".venv/lib/wmr_tracking/params_file s -o f.yaml --t-end 0.3  # c"
     )

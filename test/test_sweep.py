@@ -683,3 +683,24 @@ def test_sweep_takes_a_name_in_config_sweeps(tmp_path: Path) -> None:
         ValueError, match=r"no sweep file 'nope'; known in config/sweeps: \[.*'example'"
     ):
         resolve_sweep_file(Path("nope"))
+
+
+def test_limit_runs_the_first_runs_and_resume_the_rest(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scalar = ["--workers", "1", "--engine", "scalar"]
+    assert _sweep(tmp_path, scalar) == 0
+    full = (tmp_path / "out/results.csv").read_text()
+    (tmp_path / "out/results.csv").unlink()
+    capsys.readouterr()
+    assert _sweep(tmp_path, [*scalar, "--limit", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs, 0 already done, 3 run now" in out
+    assert "--limit 3: 1 runs not run; --resume runs them" in out
+    limited = (tmp_path / "out/results.csv").read_text().splitlines(keepends=True)
+    assert limited == full.splitlines(keepends=True)[:4]  # the header and the first three
+    assert _sweep(tmp_path, [*scalar, "--resume", "--limit", "3"]) == 0
+    assert "4 runs, 3 already done, 1 run now" in capsys.readouterr().out
+    assert (tmp_path / "out/results.csv").read_text() == full
+    with pytest.raises(SystemExit):
+        _sweep(tmp_path, [*scalar, "--limit", "0"])

@@ -295,3 +295,21 @@ def test_bad_sweeps_in_a_tune_file_name_themselves(changes: dict[str, Any], matc
     data = {k: v for k, v in BASE.items() if k not in ("scenarios",)}
     with pytest.raises(ValueError, match=match):
         parse_spec({**data, **changes}, "t.yaml")
+
+
+def test_t_end_on_the_command_line_shortens_every_run_and_is_part_of_the_study(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path, out = tune_file(tmp_path), tmp_path / "out"
+    assert tune(path, out, 2, "--engine", "scalar", "--t-end", "0.2") == 0
+    study = optuna.load_study(study_name="t", storage=f"sqlite:///{out / 't.db'}")
+    lengths = [r["t_end_s"] for t in study.trials for r in t.user_attrs["runs"]]
+    assert lengths == pytest.approx([0.2, 0.2])  # the file says 0.5
+    assert load_scenario(out / "best.yaml").t_end == 0.2
+    # the same study at the file's t_end is another objective: refused, as another file is
+    capsys.readouterr()
+    assert tune(path, out, 1, "--engine", "scalar") == 2
+    assert "made from a different tune file" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.parser().parse_args([str(path), "--trials", "1", "--t-end", "-1"])
+    assert "--t-end: must be a positive number of seconds" in capsys.readouterr().err

@@ -2,7 +2,7 @@
 
     python -m wmr_tracking.sweep SWEEP.yaml --out DIR [--workers N | --dask ADDRESS]
                                  [--resume] [--t-end SECONDS] [--engine scalar|batched|auto]
-                                 [--chunk-size N]
+                                 [--chunk-size N] [--limit N]
 
 Writes DIR/results.csv (one row per run, as runs finish), DIR/summary.csv and
 DIR/summary.md (per grid point: n, success rate, median/p5/p95) and DIR/*.png. Installed
@@ -125,6 +125,12 @@ def _parser() -> argparse.ArgumentParser:
         help="stop each run after this many seconds (default: the sweep file's t_end)",
     )
     parser.add_argument(
+        "--limit",
+        type=count(1),
+        metavar="N",
+        help="run only the first N runs not yet done, to try a sweep file (--resume: the rest)",
+    )
+    parser.add_argument(
         "--engine",
         choices=engine.ENGINES,
         default="auto",
@@ -175,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sweep: {' | '.join(str(err).splitlines())}", file=sys.stderr)  # one line
         return 2
     todo = [s for s in specs if s.run not in done]
+    if args.limit is not None:
+        todo = todo[: args.limit]
     compile_notice(chosen)  # once every input is checked: a refusal stays one line
     if backend is None:
         workers = min(args.workers, max(1, len(todo)))
@@ -228,7 +236,7 @@ def _run(
     figures = write_figures(sweep.name, rows_decoded, summaries, sweep.group_keys, out)
     wall = time.perf_counter() - start
     print(
-        f"sweep {sweep.name}: {len(specs)} runs, {len(specs) - len(todo)} already done, "
+        f"sweep {sweep.name}: {len(specs)} runs, {len(rows) - counts['done']} already done, "
         f"{outcome.done} run now ({counts['failed']} failed) in {wall:.1f} s"
     )
     print(f"results written to {csv_path}")
@@ -240,6 +248,9 @@ def _run(
             f"sweep: stopped; --resume runs the {len(todo) - outcome.done} others", file=sys.stderr
         )
         return 130
+    left = len(specs) - len(rows)  # one row per run done, failed ones included
+    if args.limit is not None and left > 0:
+        print(f"sweep: --limit {args.limit}: {left} runs not run; --resume runs them")
     if outcome.lost:
         lost = sum(len(chunk) for chunk, _ in outcome.lost)
         print(

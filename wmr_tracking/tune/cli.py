@@ -1,7 +1,7 @@
 """Command line: tune a scenario's parameters with Optuna (TPE).
 
     python -m wmr_tracking.tune TUNE.yaml --trials N [--storage URL] [--out DIR]
-                                [--workers N]
+                                [--workers N] [--t-end SECONDS]
 
 TUNE is a tune file (see ``wmr_tracking.tune.spec``) or the name of one in config/tune.
 Installed as the executable ``tune`` (``ros2 run wmr_tracking tune case_III_gains``).
@@ -10,6 +10,7 @@ Installed as the executable ``tune`` (``ros2 run wmr_tracking tune case_III_gain
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import os
 import subprocess
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 
 from wmr_common.signals import StopRequest, blocked, stop_on_signals
-from wmr_tracking.scenario import check_output, count
+from wmr_tracking.scenario import check_output, count, positive_seconds
 from wmr_tracking.sweep.engine import ENGINES
 
 PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
@@ -59,6 +60,13 @@ def parser() -> argparse.ArgumentParser:
         default="auto",
         help="how runs are computed, as sweep's (auto: batched where it can run every scenario)",
     )
+    p.add_argument(
+        "--t-end",
+        type=positive_seconds,
+        metavar="SECONDS",
+        help="stop each run after this many seconds (default: the tune file's t_end, else the "
+        "scenario's); part of the study's identity, as the tune file's t_end is",
+    )
     p.add_argument("--worker-index", type=int, default=0, help=argparse.SUPPRESS)
     return p
 
@@ -76,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         spec = load_spec(args.tune_file)
+        if args.t_end is not None:
+            spec = dataclasses.replace(spec, t_end=args.t_end)
         out: Path = args.out or Path("tune") / spec.name
         check_output(out, "--out", directory=True)
         storage: str = args.storage or tune_study.default_storage(out, spec.name)
@@ -125,7 +135,8 @@ def _start_workers(
             continue
         command = [sys.executable, "-m", "wmr_tracking.tune", str(args.tune_file),
                    "--trials", str(share), "--storage", storage, "--out", str(out),
-                   "--engine", args.engine, "--worker-index", str(index)]  # fmt: skip
+                   "--engine", args.engine, "--worker-index", str(index),
+                   *(["--t-end", str(args.t_end)] if args.t_end is not None else [])]  # fmt: skip
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, (PACKAGE_ROOT, env.get("PYTHONPATH"))))
         with blocked():  # a signal before the child's handler is in place stays pending
