@@ -6,8 +6,9 @@ Runs the scenario on the four-process graph (the launcher's ``run_graph``), alte
 without and with ``--foxglove`` (the bridge on 127.0.0.1, a free port) and a client
 subscribed to every channel (``test/foxglove_client.py``, in a process of its own),
 ``--rounds`` times each, and prints each run's steps/s (first state to last, start-up
-excluded), the load average, and what the client received; then the medians and how
-much slower the graph was with the bridge. The yardstick is the headless loop's
+excluded), the load average, and what the client received; then the medians, how much
+slower the graph was with the bridge, and the median of each round's ratio (with /
+without, run back to back: the figure to quote, free of the drift between rounds). The yardstick is the headless loop's
 steps/s on this machine (``bench/bench_core.py``'s measure) at the start.
 A run with a missing step or a step taken without the controller's answer makes the
 script say so and exit 1.
@@ -139,9 +140,12 @@ def main() -> int:
                 failures.append(f"{name}: not the complete lockstep run")
             print(f"{name:<26}{rate:>9.0f}{os.getloadavg()[0]:>7.2f}   {seen}", flush=True)
     without, with_ = statistics.median(rates[False]), statistics.median(rates[True])
+    # each round's pair ran back to back: their ratio is free of the drift between rounds
+    paired = statistics.median(w / wo for wo, w in zip(rates[False], rates[True], strict=True))
     print(
         f"median steps/s: without {without:.0f}, with bridge and client {with_:.0f}: "
-        f"{100.0 * (1.0 - with_ / without):+.1f} % slower"
+        f"{100.0 * (1.0 - with_ / without):+.1f} % slower; median of the rounds' ratios "
+        f"{paired:.2f}: {100.0 * (1.0 - paired):+.1f} % slower"
     )
     for failure in failures:
         print(f"bench_foxglove: {failure}", file=sys.stderr)

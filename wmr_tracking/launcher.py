@@ -113,14 +113,21 @@ def child_environment() -> dict[str, str]:
 
 
 def node_parameters(
-    node: str, scenario_path: str, t_end: float, mode: str, recording: bool = False
+    node: str,
+    scenario_path: str,
+    t_end: float,
+    mode: str,
+    recording: bool = False,
+    bridge: bool = False,
 ) -> dict[str, Any]:
     """The parameters the launcher gives ``node``.
 
-    The sim waits for the observer (and the recorder) too, on odom and joint_states.
+    The sim waits for the observer (and the recorder, and foxglove_bridge) too, on odom
+    and joint_states: it counts readers, so each reader the launcher starts is counted,
+    else the bridge's would stand in for the observer's, which then misses the first steps.
     """
     return given_parameters(
-        node, scenario_path, t_end, mode, extra_readers=1 + int(recording),
+        node, scenario_path, t_end, mode, extra_readers=1 + int(recording) + int(bridge),
         recorder_window=RECORDER_WINDOW if recording else 0,
     )  # fmt: skip
 
@@ -362,8 +369,9 @@ class GraphRun:
             )
         if self.single_process:
             self.composed = compose(
-                self.context, self.scenario_path, self.end, self.mode, recording
-            )
+                self.context, self.scenario_path, self.end, self.mode, recording,
+                bridge=self.foxglove is not None,
+            )  # fmt: skip
             for node in self.composed:
                 executor.add_node(node)
         executor.add_node(observer)
@@ -389,7 +397,10 @@ class GraphRun:
                         executor, lambda: _recording(observer), self.children, 60.0, self.stop
                     )
             args = [sys.executable, str(resolve_executable(name))]
-            params = node_parameters(name, self.scenario_path, self.end, self.mode, recording)
+            params = node_parameters(
+                name, self.scenario_path, self.end, self.mode, recording,
+                bridge=self.foxglove is not None,
+            )  # fmt: skip
             self.children.start(name, args + ros_args(params))
 
     def wait(self, timeout: float) -> None:
@@ -539,14 +550,19 @@ def _spin_until(
 
 
 def compose(
-    context: Any, scenario_path: str, t_end: float, mode: str, recording: bool = False
+    context: Any,
+    scenario_path: str,
+    t_end: float,
+    mode: str,
+    recording: bool = False,
+    bridge: bool = False,
 ) -> list[Any]:
     """The four nodes in this process, with the parameters the launcher would pass."""
     from rclpy.parameter import Parameter
 
     composed = []
     for spec in nodes.NODES:
-        params = node_parameters(spec.name, scenario_path, t_end, mode, recording)
+        params = node_parameters(spec.name, scenario_path, t_end, mode, recording, bridge)
         overrides = [Parameter(k, value=v) for k, v in params.items()]
         composed.append(spec.load_class()(context, parameter_overrides=overrides))
     return composed
