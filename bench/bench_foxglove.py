@@ -8,8 +8,9 @@ subscribed to every channel (``test/foxglove_client.py``, in a process of its ow
 ``--rounds`` times each, and prints each run's steps/s (first state to last, start-up
 excluded), the load average, and what the client received; then the medians, how much
 slower the graph was with the bridge, and the median of each round's ratio (with /
-without, run back to back: the figure to quote, free of the drift between rounds). The yardstick is the headless loop's
-steps/s on this machine (``bench/bench_core.py``'s measure) at the start.
+without, run back to back: the figure to quote, free of the drift between rounds). The
+yardstick is the headless loop's steps/s on this machine (``bench/bench_core.py``'s
+measure) at the start.
 A run with a missing step or a step taken without the controller's answer makes the
 script say so and exit 1.
 """
