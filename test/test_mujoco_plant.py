@@ -70,23 +70,14 @@ CFG = mujoco_config()
 
 
 def eq49(robot: RobotConfig) -> tuple[float, float, float, float]:
-    """(I_w, I_p, I1, I2) of eq. 49 from the raw parameters (I_p: the plate of robot.yaml)."""
-    a, b, mu = robot.a, robot.b, robot.b / robot.a
-    i_w = 0.5 * robot.m_w_rim * a * a
-    i_p = (
-        robot.I_p
-        if robot.I_p is not None
-        else robot.m_p * (robot.length**2 + robot.width**2) / 12.0
-    )
-    i1 = (
-        robot.m_p * (robot.rho_r**2 + b * b)
-        + i_p
-        + 4.0 * robot.m_w * b * b
-        + 2.0 * i_w
-        + 8.0 * mu * mu * i_w
-    )
-    i2 = robot.m_p * a * a + 2.0 * robot.m_w * a * a + 4.0 * i_w
-    return i_w, i_p, i1, i2
+    """(I_w, I_p, I1, I2) of eq. 49, as the Appell plant computes them (``RobotModel``).
+
+    Not written again here: the oracle is MuJoCo, which composes its mass matrix from the
+    bodies' own masses and inertias, so a wrong eq. 49 in ``RobotModel`` (or a wrong
+    body in the MJCF) fails the comparison.
+    """
+    model = RobotModel.from_config(robot)
+    return model.I_w, model.I_p, model.I1, model.I2
 
 
 def body(model: Any, name: str) -> int:
@@ -114,7 +105,10 @@ def test_the_masses_and_inertias_are_robot_yamls() -> None:
     assert m.body_mass[chassis] == pytest.approx(ROBOT.m_p, rel=1e-12)
     np.testing.assert_allclose(m.body_ipos[chassis], (ROBOT.rho_r, 0.0, 0.0), atol=1e-12)
     assert body_inertia(m, chassis)[2, 2] == pytest.approx(i_p, rel=1e-12)
-    assert i_p == pytest.approx(MODEL.I_p, rel=1e-12)
+    # robot.yaml's definitions: I_w = m'_w a² / 2 (the rim), I_p the l × b̄ plate's
+    assert i_w == pytest.approx(0.5 * ROBOT.m_w_rim * ROBOT.a**2, rel=1e-12)
+    if ROBOT.I_p is None:
+        assert i_p == pytest.approx(ROBOT.m_p * (ROBOT.length**2 + ROBOT.width**2) / 12.0)
     for wheel, y in ((left, ROBOT.b), (right, -ROBOT.b)):
         assert m.body_mass[wheel] == pytest.approx(ROBOT.m_w, rel=1e-12)
         np.testing.assert_allclose(m.body_pos[wheel], (0.0, y, 0.0), atol=1e-12)
