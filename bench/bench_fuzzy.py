@@ -29,6 +29,7 @@ for path in (ROOT, ROOT / "test"):
 
 import numpy as np  # noqa: E402
 from fuzzy_oracle import build_simpful, sample_inputs, simpful_infer  # noqa: E402
+from yardstick import yardstick  # noqa: E402
 
 from wmr_common.config import config_dir, load_yaml  # noqa: E402
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig  # noqa: E402
@@ -98,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"load average  {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min)")
     print(f"speed ratio   {ratio:8.0f}x")
+    print(f"{yardstick()}")
     print(f"max |diff|    {diff:.3e}  (Δv, Δw over the {len(oracle_inputs)} simpful inputs)")
     print(f"target        <= {TARGET_US:g} µs: {'met' if ok_time else 'MISSED'}")
     print(f"target        >= {TARGET_RATIO:g}x: {'met' if ok_ratio else 'MISSED'}")

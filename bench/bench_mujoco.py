@@ -25,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from yardstick import yardstick  # noqa: E402
+
 from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import Integrator, PlantState, RobotConfig, RobotModel, SimConfig  # noqa: E402
 from wmr_sim.mujoco_config import MujocoConfig  # noqa: E402
@@ -83,6 +85,7 @@ def main() -> int:
         )
     ratio = statistics.median(rates["MuJoCo"]) / statistics.median(rates["Appell"])
     print(f"MuJoCo / Appell (medians): {ratio:.2f} (target: >= 0.5); {load()}")
+    print(yardstick())
     return 0
 
 

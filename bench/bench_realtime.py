@@ -37,6 +37,7 @@ from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
+from yardstick import yardstick
 
 from wmr_common.scenario import resolve_scenario
 from wmr_tracking.composition import load_scenario
@@ -205,6 +206,7 @@ def main() -> int:
         f"{'[ms]':<28}{'steps':>7}{'mean':>8}{'p50':>8}{'p99':>8}"
         f"{'jit p50':>9}{'jit p99':>9}{'jit max':>9}{'>1.5T':>7}"
     )
+    print(yardstick())
     print(period_figures("sim step (source stamp)", source, nominal_ms))
     print(period_figures("baseline: bare sleep loop", baseline, nominal_ms))
     print(period_figures("odom arrival (receive)", received, nominal_ms))
