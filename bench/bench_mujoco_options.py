@@ -22,11 +22,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from yardstick import yardstick  # noqa: E402
+
 from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import RobotConfig  # noqa: E402
 from wmr_sim.mujoco_config import MujocoConfig  # noqa: E402
 from wmr_sim.mujoco_plant import mjcf  # noqa: E402
-from yardstick import yardstick  # noqa: E402
 
 OPTIONS = {
     "shipped": ("", ""),
