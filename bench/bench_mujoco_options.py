@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-import mujoco
+import mujoco  # type: ignore[import-untyped]
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
