@@ -202,11 +202,11 @@ def main() -> int:
         f"at {args.rate:g} Hz (period {nominal_ms:g} ms), 4 processes, {args.executor} "
         f"executor, {end_ns / 1e9:g} s of sim time in {wall:.1f} s of wall time"
     )
+    print(yardstick())
     print(
         f"{'[ms]':<28}{'steps':>7}{'mean':>8}{'p50':>8}{'p99':>8}"
         f"{'jit p50':>9}{'jit p99':>9}{'jit max':>9}{'>1.5T':>7}"
     )
-    print(yardstick())
     print(period_figures("sim step (source stamp)", source, nominal_ms))
     print(period_figures("baseline: bare sleep loop", baseline, nominal_ms))
     print(period_figures("odom arrival (receive)", received, nominal_ms))
