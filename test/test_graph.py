@@ -9,6 +9,7 @@ its children in ``finally``). The nodes are the installed executables
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import signal
@@ -359,7 +360,18 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
     t = stamps / 1e9
     before = error[t < kill_at]
     assert before.max() < 0.05, "the robot was not tracking before the kill"
-    assert error[t >= kill_at].max() > 10 * before.max(), "the kill did not disturb the robot"
+    # the kill changed the run: until it, the graph is the headless run (lockstep: to
+    # ~1e-14 m); after it, it is not. (Against the reference the change can be µm only,
+    # at a phase where the controller's torque is small, which the load decides.)
+    headless = run(load_scenario(str(scenario)), t_end=t_end).series()
+    same = {round(float(tk) * 1e9): (float(xk), float(yk)) for tk, xk, yk in zip(
+        headless.t, headless.x, headless.y, strict=True)}  # fmt: skip
+    both = np.array([ns for ns in stamps if int(ns) in same], dtype=np.int64)
+    apart = np.array([math.dist(odom[int(ns)], same[int(ns)]) for ns in both])
+    assert apart[both <= killed_ns - 10 * period_ns].max() < 1e-9, "not lockstep before the kill"
+    assert apart[both > killed_ns].max() > 1e-8, (
+        f"the kill did not change the run: {apart[both > killed_ns].max():.3g} m from headless"
+    )
     assert error[t > t_end - 2.0].max() < 0.05, (
         f"no re-convergence: error {error[t > t_end - 2.0].max():.3f} m in the last 2 s, "
         f"peak {error.max():.3f} m"
