@@ -251,29 +251,16 @@ def odometry_state(data: bytes) -> tuple[int, float, float, float, float, float]
 
     The whole message is read, both covariances included; every double must be finite.
     """
-    r = _Reader(data, "odometry")
-    ns = r.stamp_ns()
-    r.string()  # frame_id
-    r.string()  # child_frame_id
-    pose = r.unpack("7d", 8)
-    pose_cov = r.doubles(36)
-    twist = r.unpack("6d", 8)
-    twist_cov = r.doubles(36)
-    r.end()
-    _finite("odometry", *pose, *twist)
-    _finite("odometry covariance", *pose_cov, *twist_cov)
+    ns, _, _, pose, twist = _odometry(data)
     px, py, _, qx, qy, qz, qw = pose
     v, _, _, _, _, w = twist
     return ns, px, py, quaternion_to_yaw(qx, qy, qz, qw), v, w
 
 
-def odometry_pose(
+def _odometry(
     data: bytes,
-) -> tuple[int, str, str, tuple[float, float, float], tuple[float, float, float, float]]:
-    """(t [ns], frame_id, child_frame_id, position [m], orientation (x, y, z, w)) of an Odometry.
-
-    Read as strictly as ``odometry_state``; the pose is returned as sent (3D, unnormalised).
-    """
+) -> tuple[int, str, str, tuple[float, ...], tuple[float, ...]]:
+    """(t [ns], frame_id, child_frame_id, pose (7), twist (6)) of an Odometry, read strictly."""
     r = _Reader(data, "odometry")
     ns = r.stamp_ns()
     frame_id, child_frame_id = r.string(), r.string()
@@ -284,6 +271,17 @@ def odometry_pose(
     r.end()
     _finite("odometry", *pose, *twist)
     _finite("odometry covariance", *pose_cov, *twist_cov)
+    return ns, frame_id, child_frame_id, pose, twist
+
+
+def odometry_pose(
+    data: bytes,
+) -> tuple[int, str, str, tuple[float, float, float], tuple[float, float, float, float]]:
+    """(t [ns], frame_id, child_frame_id, position [m], orientation (x, y, z, w)) of an Odometry.
+
+    Read as strictly as ``odometry_state``; the pose is returned as sent (3D, unnormalised).
+    """
+    ns, frame_id, child_frame_id, pose, _ = _odometry(data)
     px, py, pz, qx, qy, qz, qw = pose
     return ns, frame_id, child_frame_id, (px, py, pz), (qx, qy, qz, qw)
 
