@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import base64
 import json
+import re
 import struct
 import time
 from collections.abc import Callable
@@ -213,7 +214,14 @@ class FoxgloveClient:
                     gone = self.channels.pop(cid, None)
                     self.log.append(f"unadvertised {cid} ({gone.topic if gone else '?'})")
             elif doc.get("op") == "status":
-                self.log.append(f"status {doc.get('level')}: {doc.get('message')}")
+                message = str(doc.get("message"))
+                self.log.append(f"status {doc.get('level')}: {message}")
+                # foxglove-sdk 0.30 can advertise a channel before it takes subscriptions
+                # to it (seen: "Unknown channel ID: 27" for /odom): forget that one, so
+                # that the next subscribe() asks again, as a viewer that retries would
+                if (found := re.fullmatch(r"Unknown channel ID: (\d+)", message)) is not None:
+                    cid = int(found.group(1))
+                    self.subscribed = {s: c for s, c in self.subscribed.items() if c != cid}
             return
         if frame and frame[0] == MESSAGE_DATA:
             sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
