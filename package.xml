@@ -32,7 +32,10 @@
        sweep needs `numba` for its batched loop (without it, it runs the scalar loop) and
        `dask[distributed]` for a Dask scheduler; tune needs `optuna`. All three from PyPI,
        pinned in requirements.lock, not declared here as rosdep keys:
-       `pip install numba "dask[distributed]" optuna`. -->
+       `pip install numba "dask[distributed]" optuna`.
+       The planner pins BLAS to one thread with `threadpoolctl` (PyPI, pinned; Ubuntu's
+       python3-threadpoolctl has no rosdep key): without it the plan is as the environment's
+       BLAS threads make it (set OPENBLAS_NUM_THREADS=1 for the same plan everywhere). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

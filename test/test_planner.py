@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import re
+import subprocess
+import sys
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -406,3 +410,32 @@ def test_path_queries_reject_bad_arguments() -> None:
         path.parameter(path.length + 1.0)
     with pytest.raises(ValueError, match=r"s must be finite"):
         path.parameter([0.0, math.inf])
+
+
+DETOUR = """
+import dataclasses, json, sys
+from wmr_common.config import load_component
+from wmr_planner.spline import PlannerConfig, plan_path
+cfg = dataclasses.replace(load_component(PlannerConfig, "planner"), kappa_max=0.01)
+try:
+    path = plan_path(cfg)
+except ValueError as err:
+    print(json.dumps({"refused": str(err)}))
+else:
+    print(json.dumps({"length": path.length}))
+"""
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_an_out_of_reach_kappa_max_is_refused_whatever_the_blas_threads(threads: str) -> None:
+    """With two OpenBLAS threads (a user's default on 2 cores) SLSQP once ended in a
+    466 km loop through the figure-8's 108 m of waypoints at kappa_max = 0.01, which the
+    planner took as a plan (and the node then hung sampling it); one thread refused it."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": threads}
+    out = subprocess.run(
+        [sys.executable, "-c", DETOUR], env=env, capture_output=True, text=True, timeout=120,
+        check=True,
+    ).stdout  # fmt: skip
+    result = json.loads(out)
+    assert "refused" in result, f"planned a path of {result.get('length')} m"
+    assert "kappa_max = 0.01 1/m is below what the waypoints allow" in result["refused"]

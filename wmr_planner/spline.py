@@ -41,12 +41,17 @@ and m = 2 could push max|κ| down to about 0.19 1/m at scale 1 (m = 3: 0.17, slo
 
 The result is checked on a sample 20 times denser than the constraint sample: the
 waypoints are interpolated to 1e-9 m, the end headings hold to 1e-9 rad, the tangent
-never reverses (no cusp) and max|κ| ≤ κmax·(1 + 1e-6); otherwise ``plan_path`` raises
-``ValueError``.
+never reverses (no cusp), the path is at most ``MAX_DETOUR`` times the waypoints'
+polyline, and max|κ| ≤ κmax·(1 + 1e-6); otherwise ``plan_path`` raises ``ValueError``.
+
+The optimization runs on one BLAS thread (threadpoolctl, where installed): with two, the
+sums come out in another order, and where κmax is out of reach SLSQP then ends elsewhere
+(docs/architecture.md). The plan is the same on any machine.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
@@ -57,6 +62,11 @@ import numpy.typing as npt
 from scipy.interpolate import BSpline
 from scipy.linalg import null_space
 from scipy.optimize import minimize, minimize_scalar
+
+try:
+    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+except ImportError:  # a colcon install without it: BLAS threads as the environment sets them
+    threadpool_limits = None
 
 from wmr_common import checks
 from wmr_common.convert import unwrap_towards_array
@@ -80,6 +90,11 @@ CURVATURE_MARGIN: Final = 1e-5
 TABLE_DENSITY: Final = 128
 # Extra constraint rounds at the dense sample's curvature peaks, when they overshoot.
 REFINE_ROUNDS: Final = 4
+# A path longer than this many times the waypoints' polyline went around them, not through
+# them: SLSQP can end in such a far loop where kappa_max is out of reach (a 466 km path
+# through 108 m of waypoints at kappa_max = 0.01 1/m, with two BLAS threads; one thread
+# found none). Such a candidate is not a plan.
+MAX_DETOUR: Final = 20.0
 
 
 @dataclass(frozen=True)
@@ -592,6 +607,16 @@ def plan_path(cfg: PlannerConfig) -> SplinePath:
     Returns the verified path (positions in m, curvature in 1/m). Raises ``ValueError``
     if ``kappa_max`` is below what the waypoints allow, with the value to raise it above.
     """
+    one_thread = (
+        threadpool_limits(limits=1, user_api="blas")
+        if threadpool_limits is not None
+        else contextlib.nullcontext()
+    )
+    with one_thread:
+        return _plan_path(cfg)
+
+
+def _plan_path(cfg: PlannerConfig) -> SplinePath:
     points = cfg.scaled_waypoints
     spans = cfg.segments_per_interval * (len(points) - 1)
     density = cfg.curvature_samples_per_segment
@@ -605,6 +630,7 @@ def plan_path(cfg: PlannerConfig) -> SplinePath:
     )
     kappa_limit = cfg.kappa_max * (1.0 + CURVATURE_RTOL)
     position_tol = WAYPOINT_ATOL * max(1.0, float(np.max(np.abs(points))))
+    longest = MAX_DETOUR * float(np.sum(_norm(np.diff(points, axis=0))))
 
     def solve(y: FloatArray) -> _Candidate:
         """Solve the energy problem, tightened where |κ| overshoots between samples."""
@@ -626,7 +652,7 @@ def plan_path(cfg: PlannerConfig) -> SplinePath:
         return found
 
     def verified(c: _Candidate) -> SplinePath | None:
-        if not c.path.max_curvature <= kappa_limit:
+        if not (c.path.max_curvature <= kappa_limit and c.path.length <= longest):
             return None
         if not (c.waypoint_error <= position_tol and c.heading_error <= HEADING_ATOL):
             raise ValueError(
