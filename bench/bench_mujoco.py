@@ -7,6 +7,10 @@ period of ``config/sim.yaml`` (1 ms: one RK4 step for the Appell plant, one MuJo
 through the same torque sequence and Δf + d, headless. The runs alternate, R times each,
 so that both see the same load; it prints the 1-minute load before and after, the best
 and median steps/s of each plant and their ratio (target: MuJoCo >= 0.5 × Appell).
+
+Then the whole headless loop (planner's reference, fuzzy compensator, FCMAC and the plant:
+``wmr_tracking.headless.run``) on ``--scenario`` for ``--t-end`` s with ``sim.plant``
+appell and mujoco, alternating R times: the rate a sweep or a tuning study sees.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ from wmr_common.config import load_component  # noqa: E402
 from wmr_sim.dynamics import Integrator, PlantState, RobotConfig, RobotModel, SimConfig  # noqa: E402
 from wmr_sim.mujoco_config import MujocoConfig  # noqa: E402
 from wmr_sim.mujoco_plant import MujocoPlant  # noqa: E402
+from wmr_tracking.composition import load_scenario  # noqa: E402
+from wmr_tracking.headless import run  # noqa: E402
 
 
 class Plant(Protocol):
@@ -58,6 +64,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--scenario", default="fig9_a", help="for the whole headless loop")
+    parser.add_argument("--t-end", type=float, default=10.0, help="[s] of sim time, whole loop")
     args = parser.parse_args()
     robot = load_component(RobotConfig, "robot")
     sim = load_component(SimConfig, "sim")
@@ -85,6 +93,22 @@ def main() -> int:
         )
     ratio = statistics.median(rates["MuJoCo"]) / statistics.median(rates["Appell"])
     print(f"MuJoCo / Appell (medians): {ratio:.2f} (target: >= 0.5); {load()}")
+    loop = {
+        name: load_scenario(args.scenario, {"sim": {"plant": plant}})
+        for name, plant in (("Appell", "appell"), ("MuJoCo", "mujoco"))
+    }
+    loop_rates: dict[str, list[float]] = {"Appell": [], "MuJoCo": []}
+    for _ in range(args.repeat):
+        for name, scenario in loop.items():
+            log = run(scenario, args.t_end)
+            loop_rates[name].append(log.steps / log.wall_s)  # the loop's time, not planning
+    for name, values in loop_rates.items():
+        print(
+            f"{name:>7} plant, whole headless loop ({args.scenario}, {args.t_end:g} s): best "
+            f"{max(values):,.0f} steps/s, median {statistics.median(values):,.0f} steps/s"
+        )
+    loop_ratio = statistics.median(loop_rates["MuJoCo"]) / statistics.median(loop_rates["Appell"])
+    print(f"whole loop, MuJoCo / Appell (medians): {loop_ratio:.2f}; {load()}")
     print(yardstick())
     return 0
 
