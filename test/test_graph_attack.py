@@ -153,3 +153,9 @@ def test_garbage_on_every_topic_moves_nothing(
     assert results["position_error_final_m"] == pytest.approx(
         headless["position_error_final_m"], abs=1e-4
     )
+    print(  # pytest -rP shows it
+        f"sent {sent} garbage messages; run: {results['steps']} steps, "
+        f"{results['steps_missing']} missing, final error "
+        f"{results['position_error_final_m']:.6f} m (headless "
+        f"{headless['position_error_final_m']:.6f} m)"
+    )

@@ -85,3 +85,4 @@ def test_a_recorded_run_under_load_holds_every_step(tmp_path: Path) -> None:
     # the plain torque topic has no stamp: one message per answer, and the zero torques
     # fcmac_node publishes once the sim has stopped
     assert counts["/wheel_torques"] >= STEPS + 1, counts
+    print(f"{STEPS + 1:,} states; messages in the bag per topic: {dict(counts)}")  # pytest -rP
