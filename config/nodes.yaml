@@ -29,6 +29,7 @@ sim_node:
   recorder_window: 0        # [steps] lockstep: hold the next state while bag_record is more than this many
                             # steps behind (0: do not wait for a recorder; the launcher's --record sets it)
   wait_for_subscribers: [0, 0]  # hold the first state until (odom, joint_states) have this many readers
+  wait_for_nodes: ""        # and until these nodes (names, comma-separated) read both (the launcher's observer...)
   startup_retry: 0.5        # [s] wall time between re-publications of the first state until answered
   clock_period: 0.01        # [s] sim time between /clock messages (0: every step); 100 Hz like a rosbag2 --clock
   frame_id: odom

@@ -102,6 +102,11 @@ def test_the_values_are_the_launchers_and_typed_as_declared(tmp_path: Path) -> N
     # the launcher also counts its observer; by hand, fuzzy_node and fcmac_node, fcmac_node
     assert sim["wait_for_subscribers"] == [2.0, 1.0]
     assert launcher["wait_for_subscribers"] == [3.0, 2.0]
+    assert launcher["wait_for_nodes"] == "wmr_observer" and "wait_for_nodes" in sim
+    assert sim["wait_for_nodes"] == ""  # by hand: nothing named
+    with_all = node_parameters("sim_node", "fig9_a", 1.0, "lockstep", recording=True, bridge=True)
+    assert with_all["wait_for_nodes"] == "wmr_observer,bag_recorder,foxglove_bridge"
+    assert with_all["wait_for_subscribers"] == [5.0, 4.0]
     assert sim["use_sim_time"] is False
     assert all(doc[n]["ros__parameters"]["use_sim_time"] is True for n in doc if n != "sim_node")
     # doubles stay doubles and integers integers, as each node declares them
@@ -112,6 +117,7 @@ def test_the_values_are_the_launchers_and_typed_as_declared(tmp_path: Path) -> N
     recorded = yaml.safe_load(write(tmp_path, "fig9_a", "--record", "--readers", "1").read_text())
     rec = recorded["sim_node"]["ros__parameters"]
     assert rec["wait_for_subscribers"] == [4.0, 3.0] and rec["recorder_window"] == 1000
+    assert rec["wait_for_nodes"] == "bag_recorder"
 
 
 def test_set_writes_the_changed_scenario_beside_the_file(tmp_path: Path) -> None:

@@ -8,14 +8,21 @@ With ``recorder_window``, a state is held while the recorder's progress is behin
 
 from __future__ import annotations
 
+import dataclasses
+
+import pytest
+import rclpy
 from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from test_nodes import JOINTS, MS, WARN, FcmacRig, Harness, params, torque_of
 
+from wmr_common.config import node_options
 from wmr_ros import msgs
 from wmr_ros.qos import PLAN_QOS
 from wmr_sim.node import RECORDER_PROGRESS_TOPIC, SimNode
+from wmr_sim.options import SimNodeOptions
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
 
 
@@ -116,3 +123,45 @@ def test_fcmac_stays_quiet_while_a_lockstep_sim_stands_still(harness: Harness) -
     status.publish(String(data=SimStatus(MS, 1, MS, 20.0, False, "realtime").to_json()))
     harness.spin_until(lambda: len(rig.tau) > n, "the watchdog's zero torque", timeout=3.0)
     assert torque_of(rig.tau[-1]) == (0.0, 0.0)
+
+
+def test_the_first_state_waits_for_the_named_readers_not_any_reader(harness: Harness) -> None:
+    """A user's ``ros2 topic echo /odom`` (here the driver) makes the count, not the
+    observer: the sim holds its first state until ``wait_for_nodes`` read both topics."""
+    sim: SimNode = harness.add(
+        SimNode(
+            harness.context,
+            parameter_overrides=params(
+                wait_for_subscribers=[1.0, 1.0], wait_for_nodes="wmr_observer", startup_retry=0.1
+            ),
+        )
+    )
+    states = harness.collect(JointState, "joint_states")
+    harness.collect(Odometry, "odom")
+    harness.spin_until(
+        lambda: (
+            sim.pub_odom.get_subscription_count() >= 1
+            and sim.pub_joints.get_subscription_count() >= 1
+        ),
+        "the driver's readers",
+    )
+    harness.wait_log("sim_node", "waiting for wmr_observer to read odom and joint_states")
+    harness.spin_for(1.0)  # ten startup retries: a window in which nothing may be published
+    assert states == []
+    observer = harness.add(rclpy.create_node("wmr_observer", context=harness.context))
+    observer.create_subscription(Odometry, "odom", lambda _: None, 10)
+    harness.spin_for(0.5)
+    assert states == []  # odom alone is not enough
+    observer.create_subscription(JointState, "joint_states", lambda _: None, 10)
+    harness.spin_until(lambda: len(states) >= 1, "the first state")
+    assert msgs.time_to_ns(states[0].header.stamp) == 0
+
+
+def test_wait_for_nodes_must_be_names_separated_by_commas() -> None:
+    options = node_options(SimNodeOptions, "sim_node")
+    assert options.awaited_nodes == ()
+    named = dataclasses.replace(options, wait_for_nodes=" wmr_observer, bag_recorder")
+    assert named.awaited_nodes == ("wmr_observer", "bag_recorder")
+    for bad in ("a,,b", ",", " "):
+        with pytest.raises(ValueError, match=r"wait_for_nodes must be node names separated by"):
+            dataclasses.replace(options, wait_for_nodes=bad)

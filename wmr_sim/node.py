@@ -413,9 +413,16 @@ class SimNode(Node):
                 self.pub_odom.get_subscription_count(),
                 self.pub_joints.get_subscription_count(),
             )
+            absent = self._absent_readers()
             if have[0] < wanted[0] or have[1] < wanted[1]:
                 self.get_logger().info(
                     f"waiting for subscribers of (odom, joint_states): {have} of {wanted}",
+                    throttle_duration_sec=5.0,
+                )
+            elif absent:
+                self.get_logger().info(
+                    f"waiting for {', '.join(absent)} to read odom and joint_states "
+                    f"(wait_for_nodes; {have} readers so far)",
                     throttle_duration_sec=5.0,
                 )
             elif waited >= self.options.startup_retry:
@@ -426,6 +433,17 @@ class SimNode(Node):
                 self._publish_state()
         elif self.options.mode == "lockstep" and waited >= self.options.answer_timeout:
             self._answer_overdue(waited)
+
+    def _absent_readers(self) -> list[str]:
+        """The nodes of ``wait_for_nodes`` that do not yet read both odom and joint_states."""
+        awaited = self.options.awaited_nodes
+        if not awaited:
+            return []
+        readers = [
+            {info.node_name for info in self.get_subscriptions_info_by_topic(pub.topic_name)}
+            for pub in (self.pub_odom, self.pub_joints)
+        ]
+        return [name for name in awaited if not all(name in r for r in readers)]
 
     def _answer_overdue(self, waited: float) -> None:
         """Lockstep, no answer for ``answer_timeout``: wait for a live controller, else step."""

@@ -57,6 +57,11 @@ class SimNodeOptions:
         "publish the first state only when odom and joint_states have at least "
         "this many subscribers, (odom, joint_states) (the launcher counts its observer too)"
     )
+    wait_for_nodes: str = spec(
+        "comma-separated names of nodes that must read both odom and joint_states before the "
+        "first state, beside the counts of wait_for_subscribers (the launcher names its "
+        "observer, its recorder and foxglove_bridge, so another reader cannot stand in)"
+    )
     startup_retry: float = spec(
         "wall time between re-publications of the first state", "s", low=1e-3, high=60.0
     )
@@ -71,6 +76,11 @@ class SimNodeOptions:
     left_joint: str = spec("name of the left wheel joint", read_only=True)
     right_joint: str = spec("name of the right wheel joint", read_only=True)
 
+    @property
+    def awaited_nodes(self) -> tuple[str, ...]:
+        """The node names of ``wait_for_nodes``."""
+        return tuple(n.strip() for n in self.wait_for_nodes.split(",") if n.strip())
+
     def __post_init__(self) -> None:
         check_ranges(self)
         checks.one_of("mode", self.mode, MODES)
@@ -79,6 +89,13 @@ class SimNodeOptions:
         if any(n < 0 or n != int(n) for n in wait):
             raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")
         object.__setattr__(self, "wait_for_subscribers", wait)
+        if not isinstance(self.wait_for_nodes, str) or any(
+            not name.strip() for name in self.wait_for_nodes.split(",") if self.wait_for_nodes
+        ):
+            raise ValueError(
+                "wait_for_nodes must be node names separated by commas, got "
+                f"{self.wait_for_nodes!r}"
+            )
         for name in ("frame_id", "child_frame_id", "left_joint", "right_joint"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"{name} must be a non-empty string, got {getattr(self, name)!r}")

@@ -43,7 +43,7 @@ from wmr_common.scenario import resolve_scenario
 from wmr_tracking import nodes
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.metrics import format_table, run_results
-from wmr_tracking.params_file import RECORDER_WINDOW, given_parameters
+from wmr_tracking.params_file import RECORDER_NODE, RECORDER_WINDOW, given_parameters
 from wmr_tracking.progress import ProgressBar, is_terminal
 from wmr_tracking.scenario import check_output, positive_seconds
 
@@ -56,6 +56,10 @@ REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 BRIDGE = "foxglove_bridge"
+BRIDGE_NODE = "foxglove_bridge"
+"""foxglove_bridge's node name (its default)."""
+OBSERVER_NODE = "wmr_observer"
+"""The launcher's observer node."""
 FOXGLOVE_PORT = 8765
 """``--foxglove`` without a port."""
 # Published before the sim starts: the recorder must be subscribed to these first (the
@@ -123,12 +127,16 @@ def node_parameters(
     """The parameters the launcher gives ``node``.
 
     The sim waits for the observer (and the recorder, and foxglove_bridge) too, on odom
-    and joint_states: it counts readers, so each reader the launcher starts is counted,
-    else the bridge's would stand in for the observer's, which then misses the first steps.
+    and joint_states, by count and by name: a reader the launcher did not start (a
+    user's ``ros2 topic echo /odom``) made the count without the observer, which then
+    missed 171 of 2,000 steps in one of four runs.
     """
+    named = [
+        OBSERVER_NODE, *([RECORDER_NODE] if recording else []), *([BRIDGE_NODE] if bridge else [])
+    ]  # fmt: skip
     return given_parameters(
-        node, scenario_path, t_end, mode, extra_readers=1 + int(recording) + int(bridge),
-        recorder_window=RECORDER_WINDOW if recording else 0,
+        node, scenario_path, t_end, mode, extra_readers=len(named),
+        recorder_window=RECORDER_WINDOW if recording else 0, readers_by_name=named,
     )  # fmt: skip
 
 
@@ -344,7 +352,9 @@ class GraphRun:
 
         _check(self.children, self.stop)
         scenario, executor = self.scenario, self.executor
-        observer = self.observer = Observer(self.context, period_ns=self.period_ns)
+        observer = self.observer = Observer(
+            self.context, name=OBSERVER_NODE, period_ns=self.period_ns
+        )
         self.run_info = observer.create_publisher(String, RUN_INFO_TOPIC, PLAN_QOS)
         self.run_info.publish(
             String(
@@ -532,7 +542,7 @@ class GraphRun:
 def _recording(node: Any) -> bool:
     """Whether the recorder subscribes to every topic in ``RECORDED_BEFORE_SIM``."""
     return all(
-        any(i.node_name == "bag_recorder" for i in node.get_subscriptions_info_by_topic(topic))
+        any(i.node_name == RECORDER_NODE for i in node.get_subscriptions_info_by_topic(topic))
         for topic in RECORDED_BEFORE_SIM
     )
 

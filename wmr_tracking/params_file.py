@@ -43,6 +43,8 @@ NODE_READERS = (2, 1)
 RECORDER_WINDOW = 1000
 """With a recorder, the sim holds a state while the recorder is more than this many steps behind."""
 MODES = ("lockstep", "realtime")
+RECORDER_NODE = "bag_recorder"
+"""bag_record's node name: with ``--record`` the sim waits for it by name."""
 
 
 def given_parameters(
@@ -52,16 +54,22 @@ def given_parameters(
     mode: str,
     extra_readers: int = 0,
     recorder_window: int = 0,
+    readers_by_name: Sequence[str] = (),
 ) -> dict[str, Any]:
     """What a launch gives ``node`` besides its scenario's values (the launcher's, too).
 
     ``extra_readers`` are readers of odom and joint_states beyond the nodes' own (the
-    launcher's observer, a recorder) that the sim waits for before its first state.
+    launcher's observer, a recorder) that the sim waits for before its first state;
+    ``readers_by_name`` the nodes among them that the sim waits for by name
+    (``wait_for_nodes``), so that another reader (a user's ``ros2 topic echo``) does not
+    stand in for one of them.
     """
     params: dict[str, Any] = {"scenario": scenario}
     if node == "sim_node":
         wait = [float(NODE_READERS[0] + extra_readers), float(NODE_READERS[1] + extra_readers)]
         params.update(t_end=t_end, mode=mode, wait_for_subscribers=wait)
+        if readers_by_name:
+            params["wait_for_nodes"] = ",".join(readers_by_name)
         if recorder_window:
             params["recorder_window"] = recorder_window
     else:
@@ -110,7 +118,8 @@ def parameters_document(
     doc: dict[str, Any] = {}
     for spec in nodes.NODES:
         values = declared_values(spec, built)
-        values.update(given_parameters(spec.name, scenario_ref, end, mode, extra, window))
+        named = [RECORDER_NODE] if record else []
+        values.update(given_parameters(spec.name, scenario_ref, end, mode, extra, window, named))
         doc[spec.name] = {"ros__parameters": values}
     return doc
 
