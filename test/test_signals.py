@@ -15,6 +15,7 @@ The executables are the installed ones: ``make install`` must be current.
 from __future__ import annotations
 
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -43,6 +44,22 @@ RUN_S = 600.0
 """Longest a test's slots may take, every start and stop [s]; about a minute when quiet."""
 
 
+def stacks(pid: int) -> str:
+    """Every thread's Python stack of ``pid`` (py-spy, the venv's or the PATH's), for a failure."""
+    beside = Path(sys.executable).with_name("py-spy")
+    spy = str(beside) if beside.exists() else shutil.which("py-spy")
+    if spy is None:
+        return "(no py-spy on the PATH: no stacks)"
+    try:
+        done = subprocess.run(
+            [spy, "dump", "--native", "--pid", str(pid)], capture_output=True, text=True,
+            timeout=60,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return "(py-spy dump took over 60 s)"
+    return done.stdout + done.stderr
+
+
 def start(args: Sequence[str], domain: int) -> RosProcess:
     """A process started with SIGINT and SIGTERM blocked (it unblocks them itself)."""
     with signals.blocked():
@@ -61,6 +78,7 @@ class Slot:
     check: Callable[[int, RosProcess], str] = lambda i, proc: ""  # "" or what is wrong
     proc: RosProcess | None = None
     started: int = 0
+    started_at: float = 0.0
     signal_at: float = 0.0
     second_at: float | None = None
     sent: list[int] = field(default_factory=list)
@@ -68,6 +86,7 @@ class Slot:
 
     def restart(self, domain: int) -> None:
         now = time.monotonic()
+        self.started_at = now
         self.proc = start(self.command(self.started), domain)
         self.started += 1
         self.signal_at = now + self.rng.uniform(0.0, self.max_delay)
@@ -94,7 +113,13 @@ class Slot:
         if not self.sent or proc.popen.poll() is None:
             # an upper bound only: a clean exit on a quiet machine takes a second or two
             if self.sent and now > self.signal_at + STOP_S:
-                raise AssertionError(f"{self.name} still running {STOP_S:g} s after the signal")
+                names = "+".join(signal.Signals(s).name for s in self.sent)
+                raise AssertionError(
+                    f"{self.name} still running {STOP_S:g} s after {names}, sent "
+                    f"{self.signal_at - self.started_at:.2f} s after its start "
+                    f"({len(self.results)} stops before)\n{stacks(proc.pid)}\n"
+                    f"its output:\n{proc.output()[-3000:]}"
+                )
             return True
         code = proc.popen.returncode
         out = proc.output()

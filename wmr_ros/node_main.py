@@ -7,6 +7,7 @@ configuration error at start prints one line naming the parameter and exits 2.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -25,6 +26,9 @@ from wmr_common.signals import stop_on_signals
 from wmr_ros.params import ConfigError
 
 EXECUTORS = ("events", "single")
+SHUTDOWN_LIMIT_S = 30.0
+"""A shutdown that takes longer prints every thread's stack and exits 1 (seen once: a
+fuzzy_node still running 90 s after SIGTERM on a loaded machine, cause not yet known)."""
 T = TypeVar("T")
 
 
@@ -150,10 +154,12 @@ def run_nodes(
         except ExternalShutdownException:
             pass
         finally:
+            faulthandler.dump_traceback_later(SHUTDOWN_LIMIT_S, exit=True)
             # the executor first, explicitly: its teardown calls back into Python
             if spinner is not None:
                 spinner.shutdown(timeout_sec=1.0)
             for node in nodes:
                 node.destroy_node()
             try_shutdown(context=context)
+            faulthandler.cancel_dump_traceback_later()
     return 0
