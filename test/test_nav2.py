@@ -9,18 +9,22 @@ fcmac_node, with sim_node in lockstep and no planner_node, in this process.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from test_nodes import ERROR, WARN, Harness, line_plan, params
 
 from wmr_fcmac.node import FcmacNode
 from wmr_fuzzy.node import FuzzyNode
+from wmr_planner import plan_topic
 from wmr_planner.plan_topic import plan_to_path
 from wmr_planner.reference import PublishedPlan, plan_from_poses
 from wmr_planner.untimed import fit_path, is_untimed, polyline_distance, time_untimed
@@ -196,6 +200,30 @@ def test_plan_taken_once_from_either_publisher(harness: Harness, qos: str) -> No
         assert twins == [0, 0]
     for name in ("fuzzy_node", "fcmac_node"):
         assert not [m for m in harness.log_lines(name, WARN) if "incompatible" in m.lower()]
+
+
+def test_a_twin_is_dropped_even_after_a_slow_handling(
+    harness: Harness, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The twin window starts when the first sample is handled: on a loaded machine the
+    node took 5.1 s to time an untimed plan, longer than the window, and then took the
+    twin queued meanwhile on its other subscription as a second plan."""
+    monkeypatch.setattr(plan_topic, "TWIN_WINDOW_S", 0.2)
+    node = harness.add(rclpy.create_node("twin_check", context=harness.context))
+    got: list[PathMsg] = []
+
+    def slowly(msg: PathMsg) -> None:
+        got.append(msg)
+        time.sleep(0.3)
+
+    subs = plan_topic.PlanSubscriptions(node, slowly)
+    data = serialize_message(nav2_path())
+    subs._on_latched(data)  # handled in 0.3 s, past the 0.2 s window
+    subs._on_volatile(data)  # its twin, which waited meanwhile
+    assert (len(got), subs.taken, subs.twins) == (1, 1, 1)
+    time.sleep(0.3)  # past the window: the same bytes again are a new plan
+    subs._on_volatile(data)
+    assert (len(got), subs.taken) == (2, 2)
 
 
 def test_latched_plan_published_before_the_nodes_start(harness: Harness) -> None:

@@ -77,9 +77,10 @@ class PlanSubscriptions:
     before it matched. With both, a transient_local publisher's new samples reach both:
     a sample is the twin of an earlier one, and dropped, when it arrived on the other
     subscription with the same bytes (the same serialized sample) within
-    ``TWIN_WINDOW_S``. The same path published again, from either kind of publisher, is
-    taken again. The latched subscription's incompatible-QoS event (a volatile
-    publisher) is logged at debug level only: the volatile subscription takes it.
+    ``TWIN_WINDOW_S`` of the end of the earlier one's handling. The same path published
+    again, from either kind of publisher, is taken again. The latched subscription's
+    incompatible-QoS event (a volatile publisher) is logged at debug level only: the
+    volatile subscription takes it.
     """
 
     def __init__(self, node: Node, callback: Callable[[Path], None], topic: str = "plan") -> None:
@@ -127,9 +128,11 @@ class PlanSubscriptions:
         except Exception as err:  # rclpy raises its own error types for bytes that are no Path
             self.rejections.reject("plan", f"not a nav_msgs/Path ({str(err).split(',')[0]})")
             return
-        self._unpaired[mine].append((data, now))
         self.taken += 1
         self._callback(msg)
+        # the window starts once the sample is handled: timing an untimed plan took 5 s on
+        # a loaded machine, and its twin, queued meanwhile, was then taken as a new plan
+        self._unpaired[mine].append((data, time.monotonic()))
 
 
 def subscribe_plan(
