@@ -37,6 +37,22 @@ def localhost_default() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
+def _arm_shutdown_limit() -> bool:
+    """Print every thread's stack to the process's stderr and exit 1 after SHUTDOWN_LIMIT_S.
+
+    False where stderr has no file descriptor (a test that captures it in-process).
+    """
+    out = sys.__stderr__
+    try:
+        if out is None:
+            return False
+        out.fileno()
+    except (OSError, ValueError):
+        return False
+    faulthandler.dump_traceback_later(SHUTDOWN_LIMIT_S, exit=True, file=out)
+    return True
+
+
 def make_executor(kind: str, context: Context) -> Any:
     """Rclpy's EventsExecutor (the fastest here) or the SingleThreadedExecutor."""
     if kind == "events":
@@ -154,12 +170,13 @@ def run_nodes(
         except ExternalShutdownException:
             pass
         finally:
-            faulthandler.dump_traceback_later(SHUTDOWN_LIMIT_S, exit=True)
+            armed = _arm_shutdown_limit()
             # the executor first, explicitly: its teardown calls back into Python
             if spinner is not None:
                 spinner.shutdown(timeout_sec=1.0)
             for node in nodes:
                 node.destroy_node()
             try_shutdown(context=context)
-            faulthandler.cancel_dump_traceback_later()
+            if armed:
+                faulthandler.cancel_dump_traceback_later()
     return 0
