@@ -44,6 +44,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import pytest
 from rosgraph import RosProcess, fresh_domain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -288,6 +289,8 @@ def test_the_rules_pick_the_commands_and_shorten_the_runs() -> None:
     ]
 
 
+@pytest.mark.graph  # it starts the graph, the recorder and the player
+@pytest.mark.slow  # about 3 minutes: out of make check's fast lane
 def test_every_documented_command_runs_as_written_without_the_venv(tmp_path: Path) -> None:
     assert (VENV / "bin" / "python").exists(), f"no venv at {VENV}: run `make install`"
     commands = documented_commands()
@@ -302,6 +305,7 @@ def test_every_documented_command_runs_as_written_without_the_venv(tmp_path: Pat
     assert top_level(ROOT) == before
 
 
+@pytest.mark.graph
 def test_the_launcher_and_an_executable_run_in_an_activated_shell(tmp_path: Path) -> None:
     commands = documented_commands()
     first = [
