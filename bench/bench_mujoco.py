@@ -10,7 +10,8 @@ and median steps/s of each plant and their ratio (target: MuJoCo >= 0.5 × Appel
 
 Then the whole headless loop (planner's reference, fuzzy compensator, FCMAC and the plant:
 ``wmr_tracking.headless.run``) on ``--scenario`` for ``--t-end`` s with ``sim.plant``
-appell and mujoco, alternating R times: the rate a sweep or a tuning study sees.
+appell and mujoco, alternating R times: the rate a sweep or a tuning study sees. Both
+without Δf and d(t): with them, MuJoCo loses the robot in fig9_a's first seconds.
 """
 
 from __future__ import annotations
@@ -94,7 +95,10 @@ def main() -> int:
     ratio = statistics.median(rates["MuJoCo"]) / statistics.median(rates["Appell"])
     print(f"MuJoCo / Appell (medians): {ratio:.2f} (target: >= 0.5); {load()}")
     loop = {
-        name: load_scenario(args.scenario, {"sim": {"plant": plant}})
+        name: load_scenario(
+            args.scenario,
+            {"sim": {"plant": plant, "delta_f": [0.0, 0.0], "disturbance_amplitude": 0.0}},
+        )
         for name, plant in (("Appell", "appell"), ("MuJoCo", "mujoco"))
     }
     loop_rates: dict[str, list[float]] = {"Appell": [], "MuJoCo": []}
