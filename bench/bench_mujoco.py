@@ -61,6 +61,16 @@ def rate(plant: Plant, torques: list[tuple[float, float]], offset: tuple[float, 
     return len(torques) / (time.perf_counter() - start)
 
 
+def report(rates: dict[str, list[float]], what: str = "", runs: str = "") -> float:
+    """Print each plant's best and median steps/s; the MuJoCo / Appell ratio of the medians."""
+    for name, values in rates.items():
+        print(
+            f"{name:>7} plant{what}: best {max(values):,.0f} steps/s, median "
+            f"{statistics.median(values):,.0f} steps/s{runs}"
+        )
+    return statistics.median(rates["MuJoCo"]) / statistics.median(rates["Appell"])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=20_000)
@@ -87,12 +97,7 @@ def main() -> int:
     for _ in range(args.repeat):
         rates["Appell"].append(rate(appell, torques, offset))
         rates["MuJoCo"].append(rate(mujoco_plant, torques, offset))
-    for name, values in rates.items():
-        print(
-            f"{name:>7} plant: best {max(values):,.0f} steps/s, median "
-            f"{statistics.median(values):,.0f} steps/s over {args.repeat} runs"
-        )
-    ratio = statistics.median(rates["MuJoCo"]) / statistics.median(rates["Appell"])
+    ratio = report(rates, "", f" over {args.repeat} runs")
     print(f"MuJoCo / Appell (medians): {ratio:.2f} (target: >= 0.5); {load()}")
     loop = {
         name: load_scenario(
@@ -106,12 +111,7 @@ def main() -> int:
         for name, scenario in loop.items():
             log = run(scenario, args.t_end)
             loop_rates[name].append(log.steps / log.wall_s)  # the loop's time, not planning
-    for name, values in loop_rates.items():
-        print(
-            f"{name:>7} plant, whole headless loop ({args.scenario}, {args.t_end:g} s): best "
-            f"{max(values):,.0f} steps/s, median {statistics.median(values):,.0f} steps/s"
-        )
-    loop_ratio = statistics.median(loop_rates["MuJoCo"]) / statistics.median(loop_rates["Appell"])
+    loop_ratio = report(loop_rates, f", whole headless loop ({args.scenario}, {args.t_end:g} s)")
     print(f"whole loop, MuJoCo / Appell (medians): {loop_ratio:.2f}; {load()}")
     print(yardstick())
     return 0
