@@ -413,13 +413,12 @@ class SimNode(Node):
                 self.pub_odom.get_subscription_count(),
                 self.pub_joints.get_subscription_count(),
             )
-            absent = self._absent_readers()
             if have[0] < wanted[0] or have[1] < wanted[1]:
                 self.get_logger().info(
                     f"waiting for subscribers of (odom, joint_states): {have} of {wanted}",
                     throttle_duration_sec=5.0,
                 )
-            elif absent:
+            elif absent := self._absent_readers():  # asks the graph only once counts are met
                 self.get_logger().info(
                     f"waiting for {', '.join(absent)} to read odom and joint_states "
                     f"(wait_for_nodes; {have} readers so far)",

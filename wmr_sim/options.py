@@ -89,8 +89,8 @@ class SimNodeOptions:
         if any(n < 0 or n != int(n) for n in wait):
             raise ValueError(f"wait_for_subscribers must be two counts >= 0, got {wait!r}")
         object.__setattr__(self, "wait_for_subscribers", wait)
-        if not isinstance(self.wait_for_nodes, str) or any(
-            not name.strip() for name in self.wait_for_nodes.split(",") if self.wait_for_nodes
+        if not isinstance(self.wait_for_nodes, str) or (
+            self.wait_for_nodes and len(self.awaited_nodes) != self.wait_for_nodes.count(",") + 1
         ):
             raise ValueError(
                 "wait_for_nodes must be node names separated by commas, got "
