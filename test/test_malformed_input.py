@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from test_nodes import ERROR, MS, FcmacRig, FuzzyRig, Harness, line_plan, params, path_msg
 
 from wmr_common import cdr
+from wmr_ros import msgs
 from wmr_ros.guard import Rejections, StampGate
 from wmr_sim.node import SimNode
 from wmr_tracking.observer import Observer
@@ -158,7 +159,10 @@ def test_sim_rejects_every_bad_answer_and_waits_for_the_valid_one(harness: Harne
     assert sim.k == 1
     pubs["wheel_torques_stamped"].publish(cdr.stamped_torques(MS, JOINTS, 2.0, -2.0))
     harness.spin_until(lambda: sim.k == 2, "step 2")
-    harness.spin_until(lambda: len(states) >= 3, "the states")
+    # the state at t_2 itself: the states also hold the first one, re-published until answered
+    harness.spin_until(
+        lambda: any(msgs.time_to_ns(m.header.stamp) == 2 * MS for m in states), "the state at t_2"
+    )
     assert tuple(states[-1].effort) == (2.0, -2.0)
 
 

@@ -668,7 +668,10 @@ def test_sim_lockstep_plain_rejects_non_finite_or_odd_torques(harness: Harness) 
     assert sim.k == 1  # neither steps the sim
     pub.publish(msgs.torques(1.0, 2.0))
     harness.spin_until(lambda: sim.k == 2, "step 2")
-    harness.spin_until(lambda: len(states) >= 3, "the states")
+    # the state at t_2 itself: the states also hold the first one, re-published until answered
+    harness.spin_until(
+        lambda: any(msgs.time_to_ns(m.header.stamp) == 2 * MS for m in states), "the state at t_2"
+    )
     efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
     assert efforts[1 * MS] == (5.0, -5.0)
     assert efforts[2 * MS] == (1.0, 2.0)
@@ -709,7 +712,10 @@ def test_sim_lockstep_stamped_answers_only_the_current_state(harness: Harness) -
     assert sim.k == 1 and sim.ignored_answers == 2
     pub.publish(msgs.stamped_torques(1 * MS, names, 1.0, 2.0))
     harness.spin_until(lambda: sim.k == 2, "step 2")
-    harness.spin_until(lambda: len(states) >= 3, "the states")
+    # the state at t_2 itself: the states also hold the first one, re-published until answered
+    harness.spin_until(
+        lambda: any(msgs.time_to_ns(m.header.stamp) == 2 * MS for m in states), "the state at t_2"
+    )
     efforts = {msgs.time_to_ns(m.header.stamp): tuple(m.effort) for m in states}
     assert efforts[1 * MS] == (5.0, -5.0)
     assert efforts[2 * MS] == (1.0, 2.0)
