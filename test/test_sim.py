@@ -26,7 +26,6 @@ from wmr_common.config import load_component
 from wmr_common.fields import field_doc
 from wmr_sim.dynamics import (
     DisturbanceStream,
-    DynamicsCoefficients,
     Integrator,
     PlantState,
     RobotConfig,
@@ -689,15 +688,25 @@ def test_coefficients_are_eq54_and_eq55_as_printed(p: dict[str, Any]) -> None:
     assert rows[4] == model.wheel_rates(x2, x4)[1]
 
 
-def test_integrator_unpacks_the_coefficients_by_name() -> None:
-    # the step's first locals are the coefficients' fields, in order: a reordering of
-    # either would read one constant as another
-    code = Integrator.step.__code__
-    first = code.co_varnames[
-        code.co_argcount : code.co_argcount + len(DynamicsCoefficients._fields)
-    ]
-    assert first == DynamicsCoefficients._fields
-    assert Integrator(MODEL, 1e-3)._k == tuple(MODEL.coefficients)
+@settings(max_examples=60, deadline=None)
+@given(p=robot_params, s=plant_state, tau=torque, off=offset, substeps=st.integers(1, 3))
+def test_the_integrator_reads_each_coefficient_as_plant_rhs_does(
+    p: dict[str, Any],
+    s: PlantState,
+    tau: tuple[float, float],
+    off: tuple[float, float],
+    substeps: int,
+) -> None:
+    # rk4 unpacks the coefficients by position; plant_rhs reads them by name. On a drawn
+    # robot no two coefficients are equal, so reading one as another would show here.
+    model = RobotModel.from_config(RobotConfig(**p))
+    assert len(set(model.coefficients)) == len(model.coefficients)
+    dt = 0.01
+    got = Integrator(model, dt, substeps).step(s, tau, off)
+    want = vec(s)
+    for _ in range(substeps):
+        want = generic_rk4(rhs(model, tau, off), want, dt / substeps)
+    assert np.allclose(vec(got), want, rtol=1e-11, atol=1e-11)
 
 
 @given(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0))

@@ -89,15 +89,26 @@ def unwrap_towards_array(
 
 
 def wrap_angle(angle: float) -> float:
-    """Wrap an angle [rad] to (−π, π]."""
-    wrapped = math.fmod(angle + math.pi, _TWO_PI)
+    """Wrap an angle [rad] to (−π, π].
+
+    ``%`` rather than ``math.fmod``, which numba does not compile: for floats CPython's
+    ``%`` is ``fmod`` plus 2π where ``fmod`` is negative, the step below, so the results
+    are the same floats.
+    """
+    wrapped = (angle + math.pi) % _TWO_PI
     if wrapped <= 0.0:
         wrapped += _TWO_PI
     return wrapped - math.pi
 
 
+def clip(value: float, limit: float) -> float:
+    """``max(-limit, min(limit, value))`` in comparisons a compiler keeps: NaN gives ``limit``."""
+    low = value if value < limit else limit
+    return low if low > -limit else -limit
+
+
 def wrap_angles(angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``wrap_angle`` element by element (the same operations), to (−π, π] [rad]."""
+    """``wrap_angle`` element by element (the same floats, by ``np.fmod``), to (−π, π] [rad]."""
     wrapped = np.fmod(angle + math.pi, _TWO_PI)
     wrapped = np.where(wrapped <= 0.0, wrapped + _TWO_PI, wrapped)
     out: NDArray[np.float64] = wrapped - math.pi

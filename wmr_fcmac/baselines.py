@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, NamedTuple, Protocol
 
+from wmr_common.convert import clip
 from wmr_fcmac.controller import (
     Fcmac,
     FcmacConfig,
@@ -64,6 +65,32 @@ class PiState(NamedTuple):
 
     integral: tuple[float, float]
     nominal: FcmacState
+
+
+def pi_law(
+    e_w: tuple[float, float],
+    integral: tuple[float, float],
+    gains: tuple[float, float],
+    limit: float,
+    dt: float,
+) -> tuple[float, float, float, float, bool]:
+    """(τ1, τ2 [N m], I1, I2 [rad], saturated) of the wheel-speed PI loops.
+
+    e_w are the wheel-speed errors [rad/s], ``integral`` the integrals I before the step,
+    ``gains`` (K_p, K_i). I_i integrates only while |raw τ_i| is within ``limit``.
+    """
+    kp, ki = gains
+    e_w1, e_w2 = e_w
+    i1, i2 = integral
+    raw1 = kp * e_w1 + ki * i1
+    raw2 = kp * e_w2 + ki * i2
+    sat1 = abs(raw1) > limit
+    sat2 = abs(raw2) > limit
+    if not sat1:
+        i1 += dt * e_w1
+    if not sat2:
+        i2 += dt * e_w2
+    return clip(raw1, limit), clip(raw2, limit), i1, i2, sat1 or sat2
 
 
 def nominal_config(config: FcmacConfig) -> FcmacConfig:
@@ -142,19 +169,9 @@ class Pi:
         dphi1 = obs.dphi1
         e_w1 = ref1 - dphi1
         e_w2 = ref2 - (dphi1 + two_mu_b * obs.dtheta)
-        i1, i2 = state.integral
-        raw1 = kp * e_w1 + ki * i1
-        raw2 = kp * e_w2 + ki * i2
-        tau1 = max(-limit, min(limit, raw1))
-        tau2 = max(-limit, min(limit, raw2))
-        sat1 = abs(raw1) > limit
-        sat2 = abs(raw2) > limit
-        if not sat1:
-            i1 += dt * e_w1
-        if not sat2:
-            i2 += dt * e_w2
+        tau1, tau2, i1, i2, saturated = pi_law((e_w1, e_w2), state.integral, (kp, ki), limit, dt)
         _, nominal, info = self._diagnostics.step(state.nominal, obs, ref, cmd, dt)
-        return (tau1, tau2), PiState((i1, i2), nominal), info._replace(saturated=sat1 or sat2)
+        return (tau1, tau2), PiState((i1, i2), nominal), info._replace(saturated=saturated)
 
 
 def dynamic_controller(config: FcmacConfig, model: RobotModel) -> DynamicController:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple, TypeVar
+from typing import NamedTuple, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -330,6 +330,70 @@ def plant_rhs(
     )
 
 
+Coefficients = tuple[float, float, float, float, float, float, float, float, float, float, float]
+"""``DynamicsCoefficients`` as a plain tuple."""
+
+
+def rk4(
+    k: Coefficients,
+    dt: float,
+    substeps: int,
+    u1: float,
+    u2: float,
+    state: tuple[float, float, float, float, float, float, float],
+) -> tuple[float, float, float, float, float, float, float]:
+    """RK4 of eqs. 7 and 54 over ``dt`` [s] in ``substeps`` steps, with u held.
+
+    ``k`` is ``DynamicsCoefficients`` as a plain tuple; ``state`` and the result are
+    (x, y, θ, φ1, φ2, φ̇1, θ̇) [m, m, rad, rad, rad, rad/s, rad/s]; u = (u1, u2) =
+    G τ + Δf + d [rad/s²] on (φ̈1, θ̈). Plain floats and tuples: the scalar loop runs it
+    in Python and the batched loop compiles it (``wmr_tracking.batch``).
+    """
+    (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4, _, _, _, _) = k
+    h = dt / substeps
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    x, y, th, p1, p2, w1, w2 = state
+    cos = math.cos
+    sin = math.sin
+    for _ in range(substeps):
+        # stage 1
+        v = a * w1 + b * w2
+        k1x, k1y = v * cos(th), v * sin(th)
+        k1t, k1p, k1q = w2, w1, w1 + two_mu_b * w2
+        k1a = w2 * (f2_x4x2 * w1 + f2_x4x4 * w2) + u1
+        k1b = w2 * (f4_x4x2 * w1 + f4_x4x4 * w2) + u2
+        # stage 2
+        th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
+        v = a * a1 + b * a2
+        k2x, k2y = v * cos(th_s), v * sin(th_s)
+        k2t, k2p, k2q = a2, a1, a1 + two_mu_b * a2
+        k2a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+        k2b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+        # stage 3
+        th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
+        v = a * a1 + b * a2
+        k3x, k3y = v * cos(th_s), v * sin(th_s)
+        k3t, k3p, k3q = a2, a1, a1 + two_mu_b * a2
+        k3a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+        k3b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+        # stage 4
+        th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
+        v = a * a1 + b * a2
+        k4x, k4y = v * cos(th_s), v * sin(th_s)
+        k4t, k4p, k4q = a2, a1, a1 + two_mu_b * a2
+        k4a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
+        k4b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
+        x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
+        y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
+        th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)
+        p1 += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
+        p2 += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
+        w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
+        w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
+    return x, y, th, p1, p2, w1, w2
+
+
 class Integrator:
     """Fixed-step RK4 of ``plant_rhs``, on the model's ``coefficients`` (eqs. 7, 54, 55)."""
 
@@ -338,59 +402,16 @@ class Integrator:
         self.dt = checks.positive("dt", dt)
         self.substeps = checks.integer("substeps", substeps, 1)
         # a plain tuple to unpack: UNPACK_SEQUENCE's fast path takes exact tuples only
-        self._k = tuple(model.coefficients)
+        self._k = cast(Coefficients, tuple(model.coefficients))
 
     def step(
         self, state: PlantState, tau: tuple[float, float], offset: tuple[float, float]
     ) -> PlantState:
         """Advance ``state`` by dt with torque ``tau`` [N m] and ``offset`` = Δf + d held."""
-        # model.coefficients, field by field, as locals: the stages read them 4 × substeps times
-        (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4,
-         g21, g22, g41, g42) = self._k  # fmt: skip
-        u1 = g21 * tau[0] + g22 * tau[1] + offset[0]
-        u2 = g41 * tau[0] + g42 * tau[1] + offset[1]
-        h = self.dt / self.substeps
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        _, x, y, th, p1, p2, w1, w2 = state
-        cos = math.cos
-        sin = math.sin
-        for _ in range(self.substeps):
-            # stage 1
-            v = a * w1 + b * w2
-            k1x, k1y = v * cos(th), v * sin(th)
-            k1t, k1p, k1q = w2, w1, w1 + two_mu_b * w2
-            k1a = w2 * (f2_x4x2 * w1 + f2_x4x4 * w2) + u1
-            k1b = w2 * (f4_x4x2 * w1 + f4_x4x4 * w2) + u2
-            # stage 2
-            th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
-            v = a * a1 + b * a2
-            k2x, k2y = v * cos(th_s), v * sin(th_s)
-            k2t, k2p, k2q = a2, a1, a1 + two_mu_b * a2
-            k2a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k2b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            # stage 3
-            th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
-            v = a * a1 + b * a2
-            k3x, k3y = v * cos(th_s), v * sin(th_s)
-            k3t, k3p, k3q = a2, a1, a1 + two_mu_b * a2
-            k3a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k3b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            # stage 4
-            th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
-            v = a * a1 + b * a2
-            k4x, k4y = v * cos(th_s), v * sin(th_s)
-            k4t, k4p, k4q = a2, a1, a1 + two_mu_b * a2
-            k4a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k4b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-            y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
-            th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)
-            p1 += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-            p2 += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-            w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
-            w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
-        return PlantState(state.t + self.dt, x, y, th, p1, p2, w1, w2)
+        k = self._k
+        u1 = k[7] * tau[0] + k[8] * tau[1] + offset[0]
+        u2 = k[9] * tau[0] + k[10] * tau[1] + offset[1]
+        return PlantState(state.t + self.dt, *rk4(k, self.dt, self.substeps, u1, u2, state[1:]))
 
     def twist(self, state: PlantState) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) of Q_r: v = a φ̇1 + b θ̇, ω = θ̇ (eq. 7)."""

@@ -97,9 +97,16 @@ def supports(scenario: Scenario) -> str | None:
     return None
 
 
-def _fuzzy_bank(
-    configs: list[FuzzyConfig],
-) -> tuple[NDArray[Any], ...]:
+FuzzyBank = tuple[
+    NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.int64],
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
+    NDArray[np.float64], NDArray[np.float64],
+]  # fmt: skip
+"""The kernel's rule-base arguments: fz_product, nb, breaks, nsets, points, pcount,
+pidx, pslope, pint, table."""
+
+
+def _fuzzy_bank(configs: list[FuzzyConfig]) -> FuzzyBank:
     """The compiled rule bases (``FuzzyCompensator``'s own tables), padded into arrays.
 
     The kernel's variables 0, 1, 2 are ``wmr_fuzzy.compensator.INPUTS``: de, ϑe, θe.

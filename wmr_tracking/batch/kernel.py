@@ -1,20 +1,43 @@
 """The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
 
-Each function repeats, operation for operation, the pure-Python core it names, so that
-the results are the same floats: CPython's ``math.hypot`` (``py_hypot``), ``sum`` of
-floats (``py_sum``), ``wrap_angle``, the fuzzy inference of ``FuzzyCompensator``, the
-FCMAC step of ``Fcmac.step`` (eqs. 13-19, 24, 32-35), the baselines of
-docs/controllers.md and the RK4 of ``Integrator.step``. Metrics are streamed
-(``metrics_update``): no trajectory is kept.
+The laws that the cores write as plain functions of floats and tuples are compiled
+from the cores themselves (``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``), so
+the batched loop runs the scalar loop's code. The rest still repeats, operation for
+operation, the pure-Python core it names, so that the results are the same floats:
+CPython's ``math.hypot`` (``py_hypot``), ``sum`` of floats (``py_sum``), the fuzzy
+inference of ``FuzzyCompensator``, the FCMAC step of ``Fcmac.step`` (eqs. 13-19, 24,
+32-35). Metrics are streamed (``metrics_update``): no trajectory is kept. The compiled
+code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 from numpy.typing import NDArray
+
+from wmr_common import convert
+from wmr_fcmac import baselines
+from wmr_fuzzy import kanayama as kanayama_law
+from wmr_sim import dynamics
+from wmr_tracking.batch.jit import keyed_njit
+
+SOURCES = (
+    Path(__file__),
+    *(Path(m.__file__ or "") for m in (convert, kanayama_law, baselines, dynamics)),
+)
+"""This file and every core module it compiles laws from: the cache's key (``jit``)."""
+
+njit = keyed_njit(SOURCES)
+# The cores' laws, compiled: the same code the scalar loop runs in Python.
+clip = njit(convert.clip)
+wrap = njit(convert.wrap_angle)
+kanayama = njit(kanayama_law.kanayama)
+pi_law = njit(baselines.pi_law)
+rk4 = njit(dynamics.rk4)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -63,7 +86,7 @@ _TWO_PI = 2.0 * math.pi
 _TINY_TOTAL = 1e-200
 
 
-@njit(cache=True)
+@njit
 def _dl_mul(x: float, y: float) -> tuple[float, float]:
     """x·y as hi + lo (Dekker, Veltkamp split), as CPython 3.11's ``dl_mul``."""
     t = x * 134217729.0
@@ -79,7 +102,7 @@ def _dl_mul(x: float, y: float) -> tuple[float, float]:
     return z, zz
 
 
-@njit(cache=True)
+@njit
 def py_hypot(x: float, y: float) -> float:
     """CPython 3.11's ``math.hypot(x, y)`` (``vector_norm``), not libm's ``hypot``."""
     x = abs(x)
@@ -116,7 +139,7 @@ def py_hypot(x: float, y: float) -> float:
     return h / scale
 
 
-@njit(cache=True)
+@njit
 def py_sum(values: Array, n: int, compensated: bool) -> float:
     """CPython's ``sum`` of ``values[:n]`` (floats): plain before 3.12, Neumaier from 3.12."""
     f = 0.0
@@ -138,7 +161,7 @@ def py_sum(values: Array, n: int, compensated: bool) -> float:
     return f
 
 
-@njit(cache=True)
+@njit
 def _neumaier(acc: Array, i: int, x: float) -> None:
     """Add ``x`` to the compensated sum (acc[i], acc[i + 1])."""
     f = acc[i]
@@ -150,23 +173,7 @@ def _neumaier(acc: Array, i: int, x: float) -> None:
     acc[i] = t
 
 
-@njit(cache=True)
-def wrap(angle: float) -> float:
-    """``wmr_common.convert.wrap_angle``: to (−π, π] [rad]."""
-    wrapped = np.fmod(angle + math.pi, _TWO_PI)
-    if wrapped <= 0.0:
-        wrapped += _TWO_PI
-    return wrapped - math.pi
-
-
-@njit(cache=True)
-def _clip(value: float, limit: float) -> float:
-    """Python's ``max(-limit, min(limit, value))``."""
-    m = value if value < limit else limit
-    return m if m > -limit else -limit
-
-
-@njit(cache=True)
+@njit
 def _sign(x: float) -> float:
     """Python's ``(x > 0.0) - (x < 0.0)`` as a float (sgn of eq. 77)."""
     if x > 0.0:
@@ -176,7 +183,7 @@ def _sign(x: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit
 def _membership(pts: Array, x: float) -> float:
     """``wmr_fuzzy.compensator.membership`` of a trapezoid (a triangle has c = b)."""
     a, b, c, d = pts[0], pts[1], pts[2], pts[3]
@@ -189,7 +196,7 @@ def _membership(pts: Array, x: float) -> float:
     return (d - x) / (d - c)
 
 
-@njit(cache=True)
+@njit
 def _active(
     fz: int,
     v: int,
@@ -228,7 +235,7 @@ def _active(
     return n
 
 
-@njit(cache=True)
+@njit
 def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool) -> None:
     """``receptive_fields``: the 12 normalized fields Φ (eqs. 14-18) into ``phi``."""
     for m in range(3):
@@ -273,7 +280,7 @@ def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool
         phi[q] = raw[q] * inv
 
 
-@njit(cache=True)
+@njit
 def metrics_update(
     acc: Array,
     k: int,
@@ -326,7 +333,7 @@ def metrics_update(
     acc[A_COUNT] += 1.0
 
 
-@njit(cache=True)
+@njit
 def stream_arrays(
     t: Array,
     err: Array,
@@ -349,7 +356,7 @@ def stream_arrays(
     return acc
 
 
-@njit(cache=True)
+@njit
 def _run_chunk(
     r: int,
     k0: int,
@@ -423,9 +430,7 @@ def _run_chunk(
     m_de = np.empty(maxs)
     m_vt = np.empty(maxs)
     m_th = np.empty(maxs)
-    h = dt / substeps
-    h2 = 0.5 * h
-    h6 = h / 6.0
+    coefficients = (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4, g21, g22, g41, g42)
     for k in range(k0, end):
         rk = ref[g, k]
         x_d, y_d, theta_d, v_d, w_d, dv_d, dw_d, s_d, sin_d, cos_d = (
@@ -491,8 +496,7 @@ def _run_chunk(
             v_c = v_d + ddv
             w_c = w_d + ddw
         elif kin == KIN_KANAYAMA:
-            v_c = v_d * math.cos(theta_e) + kx * x_e
-            w_c = w_d + v_d * (ky * y_e + kt * math.sin(theta_e))
+            v_c, w_c = kanayama(x_e, y_e, theta_e, v_d, w_d, (kx, ky, kt))
         else:
             v_c = v_d
             w_c = w_d
@@ -510,15 +514,9 @@ def _run_chunk(
         if dyn == DYN_PI:
             e_r1 = dphi1_c - w1
             e_r2 = (v_c + b * w_c) / a - (w1 + two_mu_b * w2)
-            raw1 = kp * e_r1 + ki * int1
-            raw2 = kp * e_r2 + ki * int2
-            tau1 = _clip(raw1, limit)
-            tau2 = _clip(raw2, limit)
-            saturated = abs(raw1) > limit or abs(raw2) > limit
-            if abs(raw1) <= limit:
-                int1 += dt * e_r1
-            if abs(raw2) <= limit:
-                int2 += dt * e_r2
+            tau1, tau2, int1, int2, saturated = pi_law(
+                (e_r1, e_r2), (int1, int2), (kp, ki), limit, dt
+            )
             E_info1 = 0.0
             E_info2 = 0.0
         else:
@@ -545,8 +543,8 @@ def _run_chunk(
                     ur1 = E1 * _sign(epb1)
                     ur2 = E2 * _sign(epb2)
                 elif robust == 2:
-                    ur1 = E1 * _clip(epb1 * inv_B, 1.0)
-                    ur2 = E2 * _clip(epb2 * inv_B, 1.0)
+                    ur1 = E1 * clip(epb1 * inv_B, 1.0)
+                    ur2 = E2 * clip(epb2 * inv_B, 1.0)
             r1 = (
                 w2 * (nf2_x4x2 * w1 + nf2_x4x4 * w2)
                 - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
@@ -560,8 +558,8 @@ def _run_chunk(
             tau2 = (c_g21 * r2 - c_g41 * r1) / det
             saturated = abs(tau1) > limit or abs(tau2) > limit
             if saturated:
-                tau1 = _clip(tau1, limit)
-                tau2 = _clip(tau2, limit)
+                tau1 = clip(tau1, limit)
+                tau2 = clip(tau2, limit)
             if dyn == DYN_FCMAC:
                 if adapt_f:
                     k1 = -dt * gf1 * epb1
@@ -603,37 +601,9 @@ def _run_chunk(
             o2 = delta_f2 + 0.0
         u1 = g21 * tau1 + g22 * tau2 + o1
         u2 = g41 * tau1 + g42 * tau2 + o2
-        for _ in range(substeps):
-            v = a * w1 + b * w2
-            k1x, k1y = v * math.cos(th), v * math.sin(th)
-            k1t, k1p, k1q = w2, w1, w1 + two_mu_b * w2
-            k1a = w2 * (f2_x4x2 * w1 + f2_x4x4 * w2) + u1
-            k1b = w2 * (f4_x4x2 * w1 + f4_x4x4 * w2) + u2
-            th_s, a1, a2 = th + h2 * k1t, w1 + h2 * k1a, w2 + h2 * k1b
-            v = a * a1 + b * a2
-            k2x, k2y = v * math.cos(th_s), v * math.sin(th_s)
-            k2t, k2p, k2q = a2, a1, a1 + two_mu_b * a2
-            k2a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k2b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            th_s, a1, a2 = th + h2 * k2t, w1 + h2 * k2a, w2 + h2 * k2b
-            v = a * a1 + b * a2
-            k3x, k3y = v * math.cos(th_s), v * math.sin(th_s)
-            k3t, k3p, k3q = a2, a1, a1 + two_mu_b * a2
-            k3a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k3b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            th_s, a1, a2 = th + h * k3t, w1 + h * k3a, w2 + h * k3b
-            v = a * a1 + b * a2
-            k4x, k4y = v * math.cos(th_s), v * math.sin(th_s)
-            k4t, k4p, k4q = a2, a1, a1 + two_mu_b * a2
-            k4a = a2 * (f2_x4x2 * a1 + f2_x4x4 * a2) + u1
-            k4b = a2 * (f4_x4x2 * a1 + f4_x4x4 * a2) + u2
-            x += h6 * (k1x + 2.0 * (k2x + k3x) + k4x)
-            y += h6 * (k1y + 2.0 * (k2y + k3y) + k4y)
-            th += h6 * (k1t + 2.0 * (k2t + k3t) + k4t)
-            p1 += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
-            p2 += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
-            w1 += h6 * (k1a + 2.0 * (k2a + k3a) + k4a)
-            w2 += h6 * (k1b + 2.0 * (k2b + k3b) + k4b)
+        x, y, th, p1, p2, w1, w2 = rk4(
+            coefficients, dt, substeps, u1, u2, (x, y, th, p1, p2, w1, w2)
+        )
     st[0], st[1], st[2], st[3], st[4], st[5], st[6] = x, y, th, p1, p2, w1, w2
     st[S_WF1 : S_WF1 + 12] = wf1
     st[S_WF2 : S_WF2 + 12] = wf2
@@ -642,7 +612,7 @@ def _run_chunk(
     st[S_I1], st[S_I2] = int1, int2
 
 
-@njit(parallel=True, cache=True)
+@keyed_njit(SOURCES, parallel=True)
 def advance(
     k0: int,
     k1: int,
