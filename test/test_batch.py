@@ -228,3 +228,69 @@ def test_streamed_metrics_equal_tracking_metrics(n: int, data: st.DataObject) ->
     streamed = batch.finish_metrics(acc, lambda k: float(t[k]))
     expected = tracking_metrics(series)
     assert_equal_metrics(streamed, expected, "random series")
+
+
+PAIRS = {
+    "fuzzy+fcmac": {},
+    "kanayama+fcmac": {"fuzzy.controller": "kanayama"},
+    "kanayama+ctc": {"fuzzy.controller": "kanayama", "fcmac.controller": "ctc"},
+    "kanayama+pi": {"fuzzy.controller": "kanayama", "fcmac.controller": "pi"},
+}
+
+
+def _factor() -> st.SearchStrategy[float]:
+    return st.floats(0.8, 1.25)
+
+
+@st.composite
+def asymmetric_overrides(draw: st.DrawFn) -> dict[str, Any]:
+    """Every parameter the batched loop reads, each element of a pair drawn on its own."""
+
+    def pair(base: tuple[float, float]) -> list[float]:
+        return [base[0] * draw(_factor()), base[1] * draw(_factor())]
+
+    def layers(base: list[list[float]]) -> list[list[float]]:
+        return [[v * draw(_factor()) for v in row] for row in base]
+
+    unit = [[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]
+    means = [[-1.0, 5.0], [-5.0, 1.0], [-3.0, 3.0]]
+    pair_name = draw(st.sampled_from(sorted(PAIRS)))
+    return {
+        "pair": pair_name,
+        **PAIRS[pair_name],
+        "fcmac.gains": [pair((200.0, 30.0)), pair((200.0, 30.0))],
+        "fcmac.q": pair((30.0, 30.0)),
+        "fcmac.gamma_f": pair((60.0, 40.0)),
+        "fcmac.sigma_f": pair((0.4, 0.4)),
+        "fcmac.gamma_e": pair((0.01, 0.1)),
+        "fcmac.sigma_e": pair((0.01, 0.1)),
+        "fcmac.sat_boundary": 0.05 * draw(_factor()),
+        "fcmac.pi_gains": pair((40.0, 400.0)),
+        "fcmac.means_s1": layers(means),
+        "fcmac.means_s2": layers(means),
+        "fcmac.widths_s1": layers(unit),
+        "fcmac.widths_s2": layers(unit),
+        "fuzzy.kanayama_gains": [v * draw(_factor()) for v in (1.0, 4.0, 4.0)],
+        "sim.delta_f": pair((20.0, 20.0)),
+        "sim.disturbance_amplitude": 10.0 * draw(_factor()),
+        "sim.disturbance_seed": draw(st.integers(0, 1000)),
+        "sim.initial_pose": [-12.5 + draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0)), 1.1],
+        "robot.m_p": 20.0 * draw(_factor()),
+        "robot.rho_r": 0.5 * draw(_factor()),
+        "robot.m_w_rim": 2.0 * draw(_factor()),
+    }
+
+
+@settings(max_examples=6, deadline=None)
+@given(overrides=asymmetric_overrides())
+def test_asymmetric_parameters_give_the_scalar_loops_run(overrides: dict[str, Any]) -> None:
+    # Every pair of the drawn parameters differs between its two elements, so the
+    # batched loop reading σ_f1 for σ_f2 (or any field for another) would differ here.
+    # 20 s: long enough for the run to converge, so time_to_converge_s is compared too.
+    name = overrides.pop("pair")
+    scenario = scenario_with("fig9_a", {"t_end": 20.0, **overrides})
+    assert batch.supports(scenario) is None
+    expected = run_metrics(run(scenario))
+    assert expected["time_to_converge_s"] is not None, (name, expected["position_error_final_m"])
+    [result] = batch.run_batch([scenario])
+    assert_equal_metrics(result, expected, name)
