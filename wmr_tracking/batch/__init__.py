@@ -165,8 +165,8 @@ def _layers(config: FcmacConfig) -> list[float]:
     return out
 
 
-def _params(scenario: Scenario, steps: int, period_ns: int) -> list[float]:
-    """The run's row of ``kernel.PARAMS``."""
+def _params(scenario: Scenario, steps: int, period_ns: int) -> dict[str, float]:
+    """The run's ``kernel.PARAMS``, by name."""
     model = RobotModel.from_config(scenario.robot)
     k = model.coefficients
     c = Fcmac(scenario.fcmac, model).constants
@@ -196,7 +196,7 @@ def _params(scenario: Scenario, steps: int, period_ns: int) -> list[float]:
     # the model's own coefficients for the plant (FCMAC's Ḡ = G, −f̄ are the c_* and nf*)
     for name in ("a", "b", "g21", "g22", "g41", "g42"):
         values[name] = getattr(k, name)
-    return [float(values[name]) for name in K.PARAMS]
+    return {name: float(values[name]) for name in K.PARAMS}
 
 
 def _stand_in(name: str, a: float, b: float) -> TrackingSeries:
@@ -303,7 +303,7 @@ def _simulate(
     fuzzy_index: dict[str, int] = {}
     fuzzy_configs: list[FuzzyConfig] = []
     ip = np.zeros((n, K.N_IP), dtype=np.int64)
-    p = np.zeros((n, K.N_PARAMS))
+    p = np.zeros(n, dtype=K.PARAM_DTYPE)
     lay = np.zeros((n, K.N_LAYER_PARAMS))
     state = np.zeros((n, K.N_STATE))
     acc = np.zeros((n, K.N_ACC))
@@ -333,7 +333,8 @@ def _simulate(
             s.fcmac.adapt_f, s.sim.substeps, s.sim.disturbance_amplitude > 0.0,
             _COMPENSATED_SUM,
         )  # fmt: skip
-        p[r] = _params(s, steps, period_ns)
+        for name, value in _params(s, steps, period_ns).items():
+            p[name][r] = value
         lay[r] = _layers(s.fcmac)
         x0, y0, th0 = s.sim.initial_pose
         state[r, K.S_X : K.S_TH + 1] = (x0, y0, th0)

@@ -65,7 +65,8 @@ PARAMS = (
     # metrics: the convergence threshold [m], the start of the rms window [s]
     "threshold", "half_t",
 )  # fmt: skip
-N_PARAMS = len(PARAMS)
+PARAM_DTYPE = np.dtype([(name, np.float64) for name in PARAMS])
+"""A run's parameters (``p`` rows): a record, read by field name."""
 N_LAYER_PARAMS = 24  # 3 layers × ((m, 1/σ², m, 1/σ²) of rate1, then of rate2)
 
 # Per-run state (``state`` rows).
@@ -362,7 +363,7 @@ def _run_chunk(
     k0: int,
     k1: int,
     ip: IntArray,
-    p: Array,
+    p: NDArray[np.void],
     lay: Array,
     fz_product: IntArray,
     nb: IntArray,
@@ -398,19 +399,54 @@ def _run_chunk(
     comp = ip[r, I_COMPENSATED_SUM] != 0
     product = fz_product[fz] != 0
     pr = p[r]
-    (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4, g21, g22, g41, g42,
-     pb11, pb12, pb21, pb22, l11, l12, l21, l22,
-     nf2_x4x2, nf2_x4x4, nf4_x4x2, nf4_x4x4, c_g21, c_g22, c_g41, c_g42, inv_B,
-     gf1, gf2, sf1, sf2, ge1, ge2, se1, se2, limit,
-     kx, ky, kt, kp, ki, dt, delta_f1, delta_f2, amplitude,
-     threshold, half_t) = (
-        pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7], pr[8], pr[9], pr[10],
-        pr[11], pr[12], pr[13], pr[14], pr[15], pr[16], pr[17], pr[18],
-        pr[19], pr[20], pr[21], pr[22], pr[23], pr[24], pr[25], pr[26], pr[27],
-        pr[28], pr[29], pr[30], pr[31], pr[32], pr[33], pr[34], pr[35], pr[36],
-        pr[37], pr[38], pr[39], pr[40], pr[41], pr[42], pr[43], pr[44], pr[45],
-        pr[46], pr[47],
-    )  # fmt: skip
+    a = pr.a
+    b = pr.b
+    two_mu_b = pr.two_mu_b
+    f2_x4x2 = pr.f2_x4x2
+    f2_x4x4 = pr.f2_x4x4
+    f4_x4x2 = pr.f4_x4x2
+    f4_x4x4 = pr.f4_x4x4
+    g21 = pr.g21
+    g22 = pr.g22
+    g41 = pr.g41
+    g42 = pr.g42
+    pb11 = pr.pb11
+    pb12 = pr.pb12
+    pb21 = pr.pb21
+    pb22 = pr.pb22
+    l11 = pr.l11
+    l12 = pr.l12
+    l21 = pr.l21
+    l22 = pr.l22
+    nf2_x4x2 = pr.nf2_x4x2
+    nf2_x4x4 = pr.nf2_x4x4
+    nf4_x4x2 = pr.nf4_x4x2
+    nf4_x4x4 = pr.nf4_x4x4
+    c_g21 = pr.c_g21
+    c_g22 = pr.c_g22
+    c_g41 = pr.c_g41
+    c_g42 = pr.c_g42
+    inv_B = pr.inv_B
+    gf1 = pr.gf1
+    gf2 = pr.gf2
+    sf1 = pr.sf1
+    sf2 = pr.sf2
+    ge1 = pr.ge1
+    ge2 = pr.ge2
+    se1 = pr.se1
+    se2 = pr.se2
+    limit = pr.limit
+    kx = pr.kx
+    ky = pr.ky
+    kt = pr.kt
+    kp = pr.kp
+    ki = pr.ki
+    dt = pr.dt
+    delta_f1 = pr.delta_f1
+    delta_f2 = pr.delta_f2
+    amplitude = pr.amplitude
+    threshold = pr.threshold
+    half_t = pr.half_t
     lay_r = lay[r]
     st = state[r]
     ac = acc[r]
@@ -617,7 +653,7 @@ def advance(
     k0: int,
     k1: int,
     ip: IntArray,
-    p: Array,
+    p: NDArray[np.void],
     lay: Array,
     fz_product: IntArray,
     nb: IntArray,
