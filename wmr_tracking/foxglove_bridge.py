@@ -37,6 +37,7 @@ from typing import Any
 from foxglove.websocket import ChannelView, Client, ServerListener
 
 from wmr_common.signals import stop_on_signals
+from wmr_tracking import node_names
 from wmr_tracking.foxglove_scene import (
     BridgeConfig,
     RobotShape,
@@ -200,7 +201,7 @@ class FoxgloveBridge:
         context: Any,
         listener: Listener,
         topics: Sequence[str] | None = None,
-        node_name: str = "foxglove_bridge",
+        node_name: str = node_names.BRIDGE,
     ) -> None:
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
         from rclpy.node import Node

@@ -40,7 +40,7 @@ from typing import Any, TextIO
 
 from wmr_common import signals
 from wmr_common.scenario import resolve_scenario
-from wmr_tracking import nodes
+from wmr_tracking import node_names, nodes
 from wmr_tracking.composition import load_scenario
 from wmr_tracking.metrics import format_table, run_results
 from wmr_tracking.params_file import RECORDER_NODE, RECORDER_WINDOW, given_parameters
@@ -56,9 +56,9 @@ REALTIME_EXECUTOR = "events"
 PACKAGE = "wmr_tracking"
 RECORDER = "bag_record"
 BRIDGE = "foxglove_bridge"
-BRIDGE_NODE = "foxglove_bridge"
+BRIDGE_NODE = node_names.BRIDGE
 """foxglove_bridge's node name (its default)."""
-OBSERVER_NODE = "wmr_observer"
+OBSERVER_NODE = node_names.OBSERVER
 """The launcher's observer node."""
 FOXGLOVE_PORT = 8765
 """``--foxglove`` without a port."""

@@ -40,6 +40,7 @@ from wmr_ros.guard import Rejections, StampGate
 from wmr_ros.qos import PLAN_QOS, STATE_DEPTH
 from wmr_ros.take import take_queued
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
+from wmr_tracking import node_names
 from wmr_tracking.composition import Scenario
 from wmr_tracking.series import RunTables, TrackingSeries
 
@@ -62,7 +63,7 @@ class Observer(Node):
     def __init__(
         self,
         context: Context | None = None,
-        name: str = "wmr_observer",
+        name: str = node_names.OBSERVER,
         depth: int = OBSERVER_DEPTH,
         period_ns: int | None = None,
     ) -> None:

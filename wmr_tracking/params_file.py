@@ -33,7 +33,7 @@ import yaml
 
 from wmr_common.param_values import is_exposed, to_parameter_value
 from wmr_common.scenario import resolve_scenario
-from wmr_tracking import nodes
+from wmr_tracking import node_names, nodes
 from wmr_tracking.composition import Scenario, load_scenario
 from wmr_tracking.overrides import apply_overrides, scenario_source
 from wmr_tracking.scenario import positive_seconds
@@ -43,7 +43,7 @@ NODE_READERS = (2, 1)
 RECORDER_WINDOW = 1000
 """With a recorder, the sim holds a state while the recorder is more than this many steps behind."""
 MODES = ("lockstep", "realtime")
-RECORDER_NODE = "bag_recorder"
+RECORDER_NODE = node_names.RECORDER
 """bag_record's node name: with ``--record`` the sim waits for it by name."""
 
 

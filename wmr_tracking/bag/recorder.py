@@ -41,6 +41,7 @@ from std_msgs.msg import String
 from wmr_common import cdr
 from wmr_ros.take import take_queued
 from wmr_sim.status import SIM_STATUS_TOPIC, SimStatus
+from wmr_tracking import node_names
 from wmr_tracking.bag import completeness
 from wmr_tracking.bag.completeness import STEP_TOPICS, TopicCount
 from wmr_tracking.bag.qos import adapt_request_to_offers
@@ -95,7 +96,7 @@ class BagRecorder(Node):
         context: Context | None = None,
         discovery_period_s: float = DISCOVERY_PERIOD_S,
         depth: int = SUBSCRIPTION_DEPTH,
-        node_name: str = "bag_recorder",
+        node_name: str = node_names.RECORDER,
     ) -> None:
         super().__init__(node_name, context=context)
         self._writer = writer
