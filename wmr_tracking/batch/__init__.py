@@ -15,8 +15,8 @@ hundred bytes of state per run.
 
 Why numba, and how fast it runs against the scalar loop: ``docs/sweeps_tuning.md`` and
 ``docs/performance.md`` (``bench/bench_batch_choice.py``, ``bench/bench_sweep.py``). The
-first call compiles the kernel; ``cache=True`` keeps the machine code in ``__pycache__``
-for later processes.
+first call compiles the kernel; the machine code is cached for later processes under a
+digest of the kernel's sources (``wmr_tracking.batch.jit``).
 """
 
 from __future__ import annotations
