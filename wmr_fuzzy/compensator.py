@@ -46,9 +46,13 @@ def membership(points: Sequence[float], x: float) -> float:
     """Membership of ``x`` in a triangle (a, b, c) or trapezoid (a, b, c, d), in [0, 1]."""
     if len(points) == 3:
         a, b, d = points
-        c = b
-    else:
-        a, b, c, d = points
+        return trapezoid(a, b, b, d, x)
+    a, b, c, d = points
+    return trapezoid(a, b, c, d, x)
+
+
+def trapezoid(a: float, b: float, c: float, d: float, x: float) -> float:
+    """Membership of ``x`` in the trapezoid a <= b <= c <= d (a triangle has c = b)."""
     if x < a or x > d:
         return 0.0
     if x < b:

@@ -21,13 +21,14 @@ from numpy.typing import NDArray
 
 from wmr_common import convert
 from wmr_fcmac import baselines
+from wmr_fuzzy import compensator
 from wmr_fuzzy import kanayama as kanayama_law
 from wmr_sim import dynamics
 from wmr_tracking.batch.jit import keyed_njit
 
 SOURCES = (
     Path(__file__),
-    *(Path(m.__file__ or "") for m in (convert, kanayama_law, baselines, dynamics)),
+    *(Path(m.__file__ or "") for m in (convert, compensator, kanayama_law, baselines, dynamics)),
 )
 """This file and every core module it compiles laws from: the cache's key (``jit``)."""
 
@@ -38,6 +39,7 @@ wrap = njit(convert.wrap_angle)
 kanayama = njit(kanayama_law.kanayama)
 pi_law = njit(baselines.pi_law)
 rk4 = njit(dynamics.rk4)
+trapezoid = njit(compensator.trapezoid)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -187,14 +189,7 @@ def _sign(x: float) -> float:
 @njit
 def _membership(pts: Array, x: float) -> float:
     """``wmr_fuzzy.compensator.membership`` of a trapezoid (a triangle has c = b)."""
-    a, b, c, d = pts[0], pts[1], pts[2], pts[3]
-    if x < a or x > d:
-        return 0.0
-    if x < b:
-        return (x - a) / (b - a)
-    if x <= c:
-        return 1.0
-    return (d - x) / (d - c)
+    return trapezoid(pts[0], pts[1], pts[2], pts[3], x)
 
 
 @njit
