@@ -82,7 +82,7 @@ def main() -> int:
     try:
         for k in range(args.rounds):
             for what in ("scalar", "batched"):
-                for name, tree in (trees.items() if k % 2 == 0 else reversed(trees.items())):
+                for name, tree in trees.items() if k % 2 == 0 else reversed(trees.items()):
                     rate = measure(tree, what, args.scalar_t_end, args.runs)
                     rates.setdefault((name, what), []).append(rate)
                     print(f"round {k + 1} {what:<8} {name:<10} {rate:>12,.0f} steps/s ({load()})")

@@ -97,16 +97,7 @@ def supports(scenario: Scenario) -> str | None:
     return None
 
 
-FuzzyBank = tuple[
-    NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.int64],
-    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
-    NDArray[np.float64], NDArray[np.float64],
-]  # fmt: skip
-"""The kernel's rule-base arguments: fz_product, nb, breaks, nsets, points, pcount,
-pidx, pslope, pint, table."""
-
-
-def _fuzzy_bank(configs: list[FuzzyConfig]) -> FuzzyBank:
+def _fuzzy_bank(configs: list[FuzzyConfig]) -> K.FuzzyBank:
     """The compiled rule bases (``FuzzyCompensator``'s own tables), padded into arrays.
 
     The kernel's variables 0, 1, 2 are ``wmr_fuzzy.compensator.INPUTS``: de, ϑe, θe.
@@ -362,7 +353,7 @@ def _simulate(
         for r, rng in enumerate(rngs):
             if rng is not None and k0 < steps_of[r]:
                 draws[r] = rng.random((CHUNK, 2))
-        K.advance(k0, k0 + CHUNK, ip, p, lay, *bank, ref, draws, state, acc, status)
+        K.advance(k0, k0 + CHUNK, ip, p, lay, bank, ref, draws, state, acc, status)
     failed = np.flatnonzero(status)
     if failed.size:
         raise ValueError(

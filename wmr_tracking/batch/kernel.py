@@ -71,6 +71,12 @@ PARAM_DTYPE = np.dtype([(name, np.float64) for name in PARAMS])
 """A run's parameters (``p`` rows): a record, read by field name."""
 N_LAYER_PARAMS = 24  # 3 layers × ((m, 1/σ², m, 1/σ²) of rate1, then of rate2)
 
+FuzzyBank = tuple[
+    IntArray, IntArray, Array, IntArray, Array, IntArray, IntArray, Array, Array, Array
+]
+"""The rule bases (``batch._fuzzy_bank``): fz_product, nb, breaks, nsets, points, pcount,
+pidx, pslope, pint, table."""
+
 # Per-run state (``state`` rows).
 S_X, S_Y, S_TH, S_P1, S_P2, S_W1, S_W2 = 0, 1, 2, 3, 4, 5, 6
 S_WF1, S_WF2 = 7, 19
@@ -360,16 +366,7 @@ def _run_chunk(
     ip: IntArray,
     p: NDArray[np.void],
     lay: Array,
-    fz_product: IntArray,
-    nb: IntArray,
-    breaks: Array,
-    nsets: IntArray,
-    points: Array,
-    pcount: IntArray,
-    pidx: IntArray,
-    pslope: Array,
-    pint: Array,
-    table: Array,
+    bank: FuzzyBank,
     ref: Array,
     draws: Array,
     state: Array,
@@ -377,6 +374,7 @@ def _run_chunk(
     status: IntArray,
 ) -> None:
     """Advance run ``r`` over its control steps k0 <= k < min(k1, steps)."""
+    fz_product, nb, breaks, nsets, points, pcount, pidx, pslope, pint, table = bank
     steps = ip[r, I_STEPS]
     end = k1 if k1 < steps else steps
     if k0 >= end or status[r] != 0:
@@ -650,16 +648,7 @@ def advance(
     ip: IntArray,
     p: NDArray[np.void],
     lay: Array,
-    fz_product: IntArray,
-    nb: IntArray,
-    breaks: Array,
-    nsets: IntArray,
-    points: Array,
-    pcount: IntArray,
-    pidx: IntArray,
-    pslope: Array,
-    pint: Array,
-    table: Array,
+    bank: FuzzyBank,
     ref: Array,
     draws: Array,
     state: Array,
@@ -668,7 +657,4 @@ def advance(
 ) -> None:
     """Advance every run over the steps k0 <= k < k1 (one disturbance chunk), in parallel."""
     for r in prange(ip.shape[0]):
-        _run_chunk(
-            r, k0, k1, ip, p, lay, fz_product, nb, breaks, nsets, points, pcount, pidx,
-            pslope, pint, table, ref, draws, state, acc, status,
-        )  # fmt: skip
+        _run_chunk(r, k0, k1, ip, p, lay, bank, ref, draws, state, acc, status)
