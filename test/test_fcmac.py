@@ -830,11 +830,65 @@ def test_fcmac_config_rejects(name: str, value: object, message: str) -> None:
         fcmac_config({name: value})
 
 
-def test_step_unpacks_its_constants_by_name_and_negates_the_model_f() -> None:
-    # the step's first locals are the constants' fields, in order
-    fields = type(controller().constants)._fields
-    code = Fcmac.step.__code__
-    assert code.co_varnames[code.co_argcount : code.co_argcount + len(fields)] == fields
+ASYMMETRIC: dict[str, Any] = {
+    "gains": [[180.0, 25.0], [220.0, 35.0]],
+    "q": [20.0, 40.0],
+    "gamma_f": [50.0, 70.0],
+    "sigma_f": [0.3, 0.5],
+    "gamma_e": [0.02, 0.2],
+    "sigma_e": [0.03, 0.3],
+    "robust": "sat",
+    "sat_boundary": 0.07,
+    **BIG_LIMIT,
+}
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    obs=observation,
+    ref=plan_point,
+    e=err,
+    dc=cmd_delta,
+    E=st.tuples(st.floats(0.0, 5.0), st.floats(0.0, 5.0)),
+    dt=st.floats(1e-4, 1e-2),
+)
+def test_one_step_reads_every_constant_by_name(
+    obs: Observation, ref: PlanPoint, e: Pair, dc: Pair, E: Pair, dt: float
+) -> None:
+    # Fcmac.step unpacks its constants by position. Every gain pair here has two
+    # different elements, so reading one constant as another changes the step; the
+    # oracle below takes each from the config by name (eqs. 24, 32, 33, 35, 59).
+    c = controller(ASYMMETRIC)
+    w0 = tuple(0.1 * (i - 5) for i in range(N_FIELDS))
+    w1 = tuple(-0.2 * i + 0.3 for i in range(N_FIELDS))
+    state = started(c, obs, ref, e, w_f=(w0, w1), E=E)
+    cmd = (ref.v + dc[0], ref.omega + dc[1])
+    tau, new, info = c.step(state, obs, ref, cmd, dt)
+    cfg = c.config
+    _, ddphi_d, ddth_d = planned(ref)
+    de = ((cmd[0] - B_HALF * cmd[1]) / A_RADIUS - obs.dphi1, cmd[1] - obs.dtheta)
+    phi = numpy_fields(obs.dphi1, obs.dtheta)
+    f = MODEL.f(obs.dphi1, obs.dtheta)
+    k = MODEL.coefficients
+    G = np.array([[k.g21, k.g22], [k.g41, k.g42]])
+    r = []
+    for i, (w, dd) in enumerate(((w0, ddphi_d), (w1, ddth_d))):
+        P = lyapunov_p(cfg.gains[i], cfg.q[i])
+        epb = P[0, 1] * e[i] + P[1, 1] * de[i]
+        assert (info.epb1, info.epb2)[i] == pytest.approx(epb, rel=1e-9, abs=1e-12)
+        ur = E[i] * max(-1.0, min(1.0, epb / cfg.sat_boundary))
+        fhat = float(phi @ w)
+        lam1, lam2 = cfg.gains[i]
+        r.append(-f[i] - fhat + dd + lam1 * e[i] + lam2 * de[i] + ur)
+        want_w = (1 - dt * cfg.sigma_f[i]) * np.array(w) - dt * cfg.gamma_f[i] * epb * phi
+        assert np.allclose(new.w_f[i], want_w, rtol=1e-9, atol=1e-12)
+        want_E = E[i] + dt * (cfg.gamma_e[i] * abs(epb) - cfg.sigma_e[i] * E[i])
+        assert new.E[i] == pytest.approx(want_E, rel=1e-9, abs=1e-12)
+    want_tau = np.linalg.solve(G, np.array(r))
+    assert np.allclose(tau, want_tau, rtol=1e-9, atol=1e-9 * (1.0 + np.abs(want_tau).max()))
+
+
+def test_the_constants_negate_the_model_f() -> None:
     c = controller()
     assert c._k == tuple(c.constants)
     k = MODEL.coefficients
