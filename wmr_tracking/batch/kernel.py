@@ -1,13 +1,14 @@
 """The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
 
 The laws that the cores write as plain functions of floats and tuples are compiled
-from the cores themselves (``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``), so
-the batched loop runs the scalar loop's code. The rest still repeats, operation for
-operation, the pure-Python core it names, so that the results are the same floats:
-CPython's ``math.hypot`` (``py_hypot``), ``sum`` of floats (``py_sum``), the fuzzy
-inference of ``FuzzyCompensator``, the FCMAC step of ``Fcmac.step`` (eqs. 13-19, 24,
-32-35). Metrics are streamed (``metrics_update``): no trajectory is kept. The compiled
-code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
+from the cores themselves (``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``,
+``trapezoid``), so the batched loop runs the scalar loop's code. The rest still
+repeats, operation for operation, the pure-Python core it names, so that the results
+are the same floats: CPython's ``math.hypot`` (``py_hypot``), ``sum`` of floats
+(``py_sum``), the fuzzy inference of ``FuzzyCompensator``, the FCMAC step of
+``Fcmac.step`` (eqs. 13-19, 24, 32-35). Metrics are streamed (``metrics_update``): no
+trajectory is kept. The compiled code is cached under a digest of ``SOURCES``
+(``wmr_tracking.batch.jit``).
 """
 
 from __future__ import annotations
@@ -91,7 +92,6 @@ A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
 N_ACC = 25
 
 _DBL_MIN = 2.2250738585072014e-308
-_TWO_PI = 2.0 * math.pi
 _TINY_TOTAL = 1e-200
 
 
