@@ -11,6 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from wmr_common.convert import (
+    clip,
     quaternion_to_yaw,
     unwrap_towards,
     unwrap_towards_array,
@@ -150,6 +151,22 @@ def test_wrap_angles_is_wrap_angle_element_by_element(angles: list[float]) -> No
     values = np.array(angles + edges)
     assert wrap_angles(values).tolist() == [wrap_angle(v) for v in values.tolist()]
     assert wrap_angle(-math.pi) == math.pi and wrap_angle(math.pi) == math.pi
+
+
+@given(ANGLES)
+def test_wrap_angle_is_the_fmod_form(angles: list[float]) -> None:
+    # wrap_angle uses % (numba compiles it); the fmod form it replaced gives the same floats
+    for angle in [*angles, math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, 1e300]:
+        wrapped = math.fmod(angle + math.pi, 2.0 * math.pi)
+        if wrapped <= 0.0:
+            wrapped += 2.0 * math.pi
+        assert wrap_angle(angle) == wrapped - math.pi
+
+
+@given(st.floats(allow_nan=True), st.floats(0.0, 1e6))
+def test_clip_is_max_of_min(value: float, limit: float) -> None:
+    got, want = clip(value, limit), max(-limit, min(limit, value))
+    assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
 
 
 @given(ANGLES, ANGLES)
