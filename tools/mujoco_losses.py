@@ -99,6 +99,7 @@ def paired(rows: list[dict[str, str]], a: str, b: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Print the tables of each directory; 0."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("directories", nargs="+", type=Path)
     parser.add_argument("--pair", nargs=2, default=["kanayama+fcmac", "kanayama+ctc"])
