@@ -57,6 +57,10 @@ from wmr_tracking.bag.ros_common import (
 from wmr_tracking.bag.series import RUN_INFO_TOPIC, RunInfo
 from wmr_tracking.bag.storage import BagWriteError, BagWriter, find_message_definition
 
+COALESCE_S = 0.001
+"""The recording loop's pause after each callback [s]: a recorder that keeps up takes
+each message in a wake of its own (about 80 µs each); with the pause, one wake takes
+what the graph published meanwhile (``bench/bench_recorder.py``)."""
 DISCOVERY_PERIOD_S = 0.5
 """How often the graph is polled for new topics [s]."""
 
@@ -204,18 +208,24 @@ class BagRecorder(Node):
         )
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
-        """Write this message, then whatever else the subscription already holds.
+        """Write this message, then whatever its subscription and the per-step ones hold.
 
-        Taking the queued messages here, up to ``TAKE_BATCH``, spares the executor's
-        round trip per message (most of a Python recorder's cost), so a recorder that
-        fell behind catches up several times faster than it fell behind
-        (``wmr_ros.take``).
+        Taking the queued messages here, up to ``TAKE_BATCH`` a subscription, spares the
+        executor's round trip per message (most of a Python recorder's cost), so a
+        recorder that fell behind catches up several times faster than it fell behind
+        (``wmr_ros.take``). The per-step topics are taken together: a step's messages
+        on them arrive within microseconds, so one wake writes the whole step even
+        when the recorder keeps up (measured, ``bench/bench_recorder.py``: 11,364 to
+        26,483 messages/s taking one topic a wake).
         """
         self._write(topic, data, info)
-        sub = self._subscriptions_by_topic.get(topic)
-        if sub is not None and self.failure is None:
-            for queued, queued_info in take_queued(sub):
-                self._write(topic, queued, queued_info)
+        if self.failure is not None:
+            return
+        for name in (topic, *STEP_TOPICS):
+            sub = self._subscriptions_by_topic.get(name)
+            if sub is not None:
+                for queued, queued_info in take_queued(sub):
+                    self._write(name, queued, queued_info)
 
     def _write(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
         if self.failure is not None:
@@ -381,6 +391,8 @@ def record(
     try:
         while not should_stop() and recorder.failure is None and context.ok():
             executor.spin_once(timeout_sec=0.1)
+            # let the next messages gather, to be taken together by the next callback
+            time.sleep(COALESCE_S)
         if context.ok():
             drain(executor, recorder)
             recorder.publish_progress()
