@@ -214,9 +214,8 @@ class BagRecorder(Node):
         executor's round trip per message (most of a Python recorder's cost), so a
         recorder that fell behind catches up several times faster than it fell behind
         (``wmr_ros.take``). The per-step topics are taken together: a step's messages
-        on them arrive within microseconds, so one wake writes the whole step even
-        when the recorder keeps up (measured, ``bench/bench_recorder.py``: 11,364 to
-        26,483 messages/s taking one topic a wake).
+        on them arrive within microseconds, so a wake after ``COALESCE_S`` writes whole
+        steps even when the recorder keeps up.
         """
         self._write(topic, data, info)
         if self.failure is not None:
