@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -700,7 +700,7 @@ def test_the_integrator_reads_each_coefficient_as_plant_rhs_does(
     # rk4 unpacks the coefficients by position; plant_rhs reads them by name. On a drawn
     # robot no two coefficients are equal, so reading one as another would show here.
     model = RobotModel.from_config(RobotConfig(**p))
-    assert len(set(model.coefficients)) == len(model.coefficients)
+    assume(len(set(model.coefficients)) == len(model.coefficients))  # b = a makes some equal
     dt = 0.01
     got = Integrator(model, dt, substeps).step(s, tau, off)
     want = vec(s)
