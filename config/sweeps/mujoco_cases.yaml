@@ -1,10 +1,9 @@
 # compare_cases on the MuJoCo plant (sim.plant: mujoco, μ = 1): each controller pair from
-# the start of the path under Cases IV-V's Δf = 20 and d(t) = 10·rand (case_V_sat's), 10
-# disturbance seeds (compare_cases has 50: the full size is 400 runs of 114.9 s), 30 s a
-# run: 8 × 10 = 80 runs. mujoco_cases_nominal is the same without Δf and d(t).
+# the start of the path under Cases IV-V's Δf = 20 and d(t) = 10·rand (case_V_sat's),
+# compare_cases's 50 disturbance seeds, the plan's 114.9 s a run: 8 × 50 = 400 runs.
+# mujoco_cases_nominal is the same without Δf and d(t).
 name: mujoco_cases
 scenario: case_V_sat
-t_end: 30
 variants:
   fuzzy+fcmac: {}
   fuzzy_signed+fcmac: {fuzzy.rule_table: signed}
@@ -17,4 +16,6 @@ variants:
 group_by: [variant]
 grid:
   sim.plant: [mujoco]
-  sim.disturbance_seed: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  sim.disturbance_seed: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+                         20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39,
+                         40, 41, 42, 43, 44, 45, 46, 47, 48, 49]

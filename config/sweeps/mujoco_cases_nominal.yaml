@@ -1,9 +1,8 @@
 # compare_cases' pairs on the MuJoCo plant (sim.plant: mujoco, μ = 1) from the start of
-# the path with Δf = d(t) = 0 (the seed is then irrelevant: one run a pair), 30 s a run:
-# 8 runs. mujoco_cases is the same under Cases IV-V's Δf and d(t).
+# the path with Δf = d(t) = 0 (the seed is then irrelevant: one run a pair), the plan's
+# 114.9 s a run: 8 runs. mujoco_cases is the same under Cases IV-V's Δf and d(t).
 name: mujoco_cases_nominal
 scenario: case_V_sat
-t_end: 30
 variants:
   fuzzy+fcmac: {}
   fuzzy_signed+fcmac: {fuzzy.rule_table: signed}

@@ -2,13 +2,12 @@
 # where friction decides whether the wheels roll, with Δf = d(t) = 0: the mismatch between
 # the controllers' model (eqs. 48-55, rolling without slip) and the plant is the plant
 # alone. compare_fig9's 20 initial postures (the same seed and ranges) at five
-# ground-wheel friction coefficients μ, 30 s a run (not the plan's 114.9 s). d(t) = 0
+# ground-wheel friction coefficients μ, the plan's 114.9 s a run. d(t) = 0
 # makes the disturbance seed irrelevant, so one seed stands for compare_fig9's ten.
 # 6 × 5 × 20 = 600 runs on the scalar loop (the batched one runs the Appell plant only);
 # a run the plant loses ends there, as an error row.
 name: mujoco_friction
 scenario: fig9_a
-t_end: 30
 variants:                 # the README's comparison rows: kinematic + dynamic level
   fuzzy+fcmac: {}                                   # the paper's hierarchy (Case V-sat switches)
   fuzzy_signed+fcmac: {fuzzy.rule_table: signed}    # Δv < 0 allowed when the robot is ahead
