@@ -37,14 +37,15 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 
 # Both cores: the test files are spread over two workers (a file's tests stay together,
-# so a module's recorded run is made once); each worker takes ROS domains of its own.
+# so a module's recorded run is made once), the longest first (test/conftest.py); each
+# worker takes ROS domains of its own.
 test: install lint
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 # The fast lane for everyday work: lint and every test that starts no ROS process and
 # is not marked slow, on both cores.
 check: install lint
-	$(BIN)/python -m pytest -m "not graph and not slow" -n 2 --dist loadfile --durations=10
+	$(BIN)/python -m pytest -m "not graph and not slow" -n 2 --dist loadfile --no-loadscope-reorder --durations=10
 
 # fig9_a at 100 Hz (fig9_a_100hz) on the four-process graph, recorded; figures and metrics
 # from the bag.

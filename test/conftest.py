@@ -48,9 +48,25 @@ def harness() -> Iterator[Harness]:
         rclpy.shutdown(context=context)
 
 
-# The longest test files first: with ``pytest -n 2 --dist loadfile`` a long file that
-# starts last leaves one worker idle at the end (test_readme alone takes about 4 minutes).
-LONGEST_FIRST = ("test_readme.py", "test_recording_under_load.py", "test_signals.py")
+# The longest test files first (pytest's --junitxml times, quiet machine): with
+# ``pytest -n 2 --dist loadfile --no-loadscope-reorder`` the files go to the workers in
+# this order, and a long file that starts last leaves one worker idle at the end.
+# (Without --no-loadscope-reorder, xdist sends the files with the most tests first,
+# which put test_readme's 3 tests, 210 s, at the end.)
+LONGEST_FIRST = (
+    "test_readme.py",
+    "test_graph.py",
+    "test_recording_under_load.py",
+    "test_signals.py",
+    "test_bag_plot.py",
+    "test_bag_record_play.py",
+    "test_realtime.py",
+    "test_bag_offline.py",
+    "test_params_graph.py",
+    "test_lagging_readers.py",
+    "test_mujoco_graph.py",
+    "test_launcher_output.py",
+)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -219,3 +219,18 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path: Path, symlink: bool
     assert done.stdout.startswith("usage: scenario ")
     assert "case_I" in done.stdout and "position_error_final_m" in done.stdout
     shutil.rmtree(tmp_path / "build", ignore_errors=True)
+
+
+def test_the_longest_first_files_exist_and_make_keeps_their_order() -> None:
+    """conftest's LONGEST_FIRST names test files, and make asks xdist to keep that order."""
+    from conftest import LONGEST_FIRST
+
+    assert LONGEST_FIRST, "no file is sent first"
+    missing = [name for name in LONGEST_FIRST if not (ROOT / "test" / name).is_file()]
+    assert not missing, f"LONGEST_FIRST names files that do not exist: {missing}"
+    makefile = (ROOT / "Makefile").read_text()
+    runs = re.findall(r"-m pytest[^\n]*", makefile)
+    assert len(runs) >= 2, runs
+    for run in runs:
+        # without it, xdist sends the files with the most tests first
+        assert "--dist loadfile --no-loadscope-reorder" in run, run
