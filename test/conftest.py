@@ -30,12 +30,23 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 @pytest.fixture
 def harness() -> Iterator[Harness]:
-    """In-process nodes on a context of their own, on a fresh domain; closed afterwards."""
+    """In-process nodes on a context of their own, on a fresh domain; closed afterwards.
+
+    It first collects the garbage: a node an earlier test left undestroyed in a reference
+    cycle (a node holds its callbacks, which hold the node) would otherwise be freed at
+    some later collection, in the middle of a test. rcl keys each node's /rosout
+    publisher by the node's name, so freeing a dead ``fuzzy_node`` unregisters the live
+    ``fuzzy_node``'s publisher, and that node's log lines stop reaching /rosout
+    (``test_nodes.py``'s ``test_a_leaked_node_of_the_same_name_does_not_silence_a_new_one``).
+    """
+    import gc
+
     import rclpy
     from rclpy.context import Context
     from rosgraph import fresh_domain
     from test_nodes import Harness
 
+    gc.collect()
     context = Context()
     rclpy.init(context=context, domain_id=fresh_domain())
     h: Harness | None = None

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph import fresh_domain
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -199,6 +200,40 @@ class FuzzyRig:
         self.pub_odom.publish(msg)
         if answers:
             self.h.spin_until(lambda: len(self.cmd) >= want, "cmd_vel")
+
+
+@pytest.fixture
+def leaked_fuzzy_node() -> Iterator[None]:
+    """A ``fuzzy_node`` left undestroyed in a reference cycle, on a context now shut down.
+
+    The automatic collector is off until the test ends, so that only an explicit
+    ``gc.collect()`` frees it (the ``harness`` fixture's, which must come after this one).
+    """
+    import gc
+
+    gc.disable()
+    try:
+        context = Context()
+        rclpy.init(context=context, domain_id=fresh_domain())
+        node = rclpy.create_node("fuzzy_node", context=context)
+        node.cycle = node  # type: ignore[attr-defined]
+        node.get_logger().info("a node that no test destroys")
+        rclpy.shutdown(context=context)
+        del node
+        yield
+    finally:
+        gc.enable()
+
+
+def test_a_leaked_node_of_the_same_name_does_not_silence_a_new_one(
+    leaked_fuzzy_node: None, harness: Harness
+) -> None:
+    import gc
+
+    rig = FuzzyRig(harness)
+    gc.collect()  # without the harness's own collection, the leaked node would go here
+    rig.node.get_logger().error("still heard on /rosout")
+    harness.wait_log("fuzzy_node", "still heard on /rosout", ERROR)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf], ids=["nan", "inf", "-inf"])
