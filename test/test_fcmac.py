@@ -119,16 +119,15 @@ def numpy_fields(
 
 def paper_layers(
     widths1: FloatArray | None = None, widths2: FloatArray | None = None
-) -> tuple[tuple[tuple[float, float, float, float], tuple[float, float, float, float]], ...]:
+) -> tuple[float, ...]:
+    """``field_constants`` of the paper's means (eq. 56) and the given widths, by hand."""
     w1 = np.ones((3, 2)) if widths1 is None else widths1
     w2 = np.ones((3, 2)) if widths2 is None else widths2
-    return tuple(
-        (
-            (m[0], 1.0 / w1[i, 0] ** 2, m[1], 1.0 / w1[i, 1] ** 2),
-            (m[0], 1.0 / w2[i, 0] ** 2, m[1], 1.0 / w2[i, 1] ** 2),
-        )
-        for i, m in enumerate(EQ56_MEANS)
-    )
+    out: list[float] = []
+    for i, m in enumerate(EQ56_MEANS):
+        out += (m[0], 1.0 / w1[i, 0] ** 2, m[1], 1.0 / w1[i, 1] ** 2)
+        out += (m[0], 1.0 / w2[i, 0] ** 2, m[1], 1.0 / w2[i, 1] ** 2)
+    return tuple(out)
 
 
 # ---------------------------------------------------------------- strategies
@@ -890,10 +889,10 @@ def test_one_step_reads_every_constant_by_name(
 
 def test_the_constants_negate_the_model_f() -> None:
     c = controller()
-    assert c._k == tuple(c.constants)
     k = MODEL.coefficients
     # −f̄ is the model's f (eq. 54) negated, exactly; Ḡ is the model's G (eq. 55)
     assert (c.constants.nf2_x4x2, c.constants.nf2_x4x4) == (-k.f2_x4x2, -k.f2_x4x4)
     assert (c.constants.nf4_x4x2, c.constants.nf4_x4x4) == (-k.f4_x4x2, -k.f4_x4x4)
-    assert c.constants[14:18] == (k.g21, k.g22, k.g41, k.g42)
+    g = (c.constants.g21, c.constants.g22, c.constants.g41, c.constants.g42)
+    assert g == (k.g21, k.g22, k.g41, k.g42)
     assert (c.constants.a, c.constants.b) == (MODEL.config.a, MODEL.config.b)

@@ -86,10 +86,12 @@ def test_every_compiled_function_of_the_kernel_comes_from_its_sources() -> None:
         for name, value in vars(K).items()
         if hasattr(value, "py_func") and hasattr(value, "signatures")
     }
-    assert {"clip", "wrap", "kanayama", "pi_law", "rk4", "trapezoid", "advance"} <= set(compiled)
+    laws = {"clip", "wrap", "kanayama", "pi_law", "rk4", "trapezoid", "fcmac_law", "advance"}
+    assert laws <= set(compiled)
     sources = {p.resolve() for p in K.SOURCES}
-    assert set(compiled.values()) <= sources
-    assert len(sources) == len(K.SOURCES) == 6
+    # every function comes from a source, and every source gives a function: no stale key
+    assert set(compiled.values()) == sources
+    assert len(sources) == len(K.SOURCES)
 
 
 def test_the_digest_follows_every_byte_of_every_source(tmp_path: Path) -> None:

@@ -26,8 +26,8 @@ its arguments. Pure Python, numpy and scipy; no rclpy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from scipy.linalg import solve_continuous_lyapunov
 
 from wmr_common import checks
+from wmr_common.convert import clip
 from wmr_common.fields import check_ranges, spec
 from wmr_sim.dynamics import RobotModel, left_wheel_rate
 
@@ -218,8 +219,8 @@ class StepInfo(NamedTuple):
     saturated: bool
 
 
-class _StepConstants(NamedTuple):
-    """What ``Fcmac.step`` reads, unpacked into locals (field by field) at its top.
+class LawConstants(NamedTuple):
+    """What ``fcmac_law`` reads, by name.
 
     Eq. 7 (a, b); the e_iᵀP_i b rows (pb11, pb12), (pb21, pb22); Λ (l11, l12), (l21,
     l22) (eq. 57); −f̄'s coefficients, the model's f coefficients negated (eq. 54);
@@ -275,28 +276,70 @@ def lyapunov_p(gains: tuple[float, float], q: float) -> NDArray[np.float64]:
     return P
 
 
-def receptive_fields(
-    rate1: float, rate2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
-) -> list[float]:
-    """The 12 normalized fields Φ (eqs. 14-18) of the FCMAC inputs ``rate1``, ``rate2`` [rad/s].
+Fields = tuple[float, ...]
+"""Φ, or a weight vector: one float per receptive field, ``N_FIELDS`` of them."""
 
-    Ordered (layer, block of rate1, block of rate2); ``layers[m]`` = ((m1, 1/σ1², m2,
-    1/σ2²) for rate1, (same) for rate2). Far outside the fields, where the products
-    underflow, Φ is normalized in log space instead.
+# The laws below are plain functions of floats and tuples, with every sum written out
+# left to right: the scalar loop runs them in Python and the batched loop
+# (wmr_tracking.batch.kernel) compiles these same functions, so both give the same floats.
+# Python's sum() would not do: from 3.12 it is compensated.
+
+
+def field_constants(config: FcmacConfig) -> tuple[float, ...]:
+    """The 24 receptive-field constants of ``receptive_fields``, from the config's means and widths.
+
+    Per layer m: (m, 1/σ², m, 1/σ²) of rate1's two blocks, then the same of rate2's.
     """
-    exp = math.exp
-    raw: list[float] = []
-    for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
-        a1 = exp(-(rate1 - ma) * (rate1 - ma) * ia)
-        a2 = exp(-(rate1 - mb) * (rate1 - mb) * ib)
-        b1 = exp(-(rate2 - mc) * (rate2 - mc) * ic)
-        b2 = exp(-(rate2 - md) * (rate2 - md) * id_)
-        raw += (a1 * b1, a1 * b2, a2 * b1, a2 * b2)
-    total = sum(raw)
+    out: list[float] = []
+    for m1, m2, w1, w2 in zip(
+        config.means_s1, config.means_s2, config.widths_s1, config.widths_s2, strict=True
+    ):
+        out += (m1[0], 1.0 / w1[0] ** 2, m1[1], 1.0 / w1[1] ** 2)
+        out += (m2[0], 1.0 / w2[0] ** 2, m2[1], 1.0 / w2[1] ** 2)
+    return tuple(out)
+
+
+def layer_exponents(
+    rate1: float, rate2: float, lay: Sequence[float], o: int
+) -> tuple[float, float, float, float]:
+    """The exponents −(s − m)²/σ² of layer ``o // 8``'s four blocks (eqs. 14-15)."""
+    return (
+        -(rate1 - lay[o]) * (rate1 - lay[o]) * lay[o + 1],
+        -(rate1 - lay[o + 2]) * (rate1 - lay[o + 2]) * lay[o + 3],
+        -(rate2 - lay[o + 4]) * (rate2 - lay[o + 4]) * lay[o + 5],
+        -(rate2 - lay[o + 6]) * (rate2 - lay[o + 6]) * lay[o + 7],
+    )
+
+
+def layer_fields(
+    rate1: float, rate2: float, lay: Sequence[float], o: int
+) -> tuple[float, float, float, float]:
+    """Layer ``o // 8``'s four raw fields, products of the blocks' Gaussians (eq. 16)."""
+    e_a1, e_a2, e_b1, e_b2 = layer_exponents(rate1, rate2, lay, o)
+    a1 = math.exp(e_a1)
+    a2 = math.exp(e_a2)
+    b1 = math.exp(e_b1)
+    b2 = math.exp(e_b2)
+    return a1 * b1, a1 * b2, a2 * b1, a2 * b2
+
+
+def receptive_fields(rate1: float, rate2: float, lay: Sequence[float]) -> Fields:
+    """The 12 normalized fields Φ (eqs. 13-18) of the FCMAC inputs ``rate1``, ``rate2`` [rad/s].
+
+    Ordered (layer, block of rate1, block of rate2); ``lay`` is ``field_constants``.
+    Far outside the fields, where the products underflow, Φ is normalized in log space.
+    """
+    p0, p1, p2, p3 = layer_fields(rate1, rate2, lay, 0)
+    p4, p5, p6, p7 = layer_fields(rate1, rate2, lay, 8)
+    p8, p9, p10, p11 = layer_fields(rate1, rate2, lay, 16)
+    total = 0.0 + p0 + p1 + p2 + p3 + p4 + p5 + p6 + p7 + p8 + p9 + p10 + p11
     if total < _TINY_TOTAL:
-        return _receptive_fields_log(rate1, rate2, layers)
+        return receptive_fields_log(rate1, rate2, lay)
     inv = 1.0 / total
-    return [r * inv for r in raw]
+    return (
+        p0 * inv, p1 * inv, p2 * inv, p3 * inv, p4 * inv, p5 * inv,
+        p6 * inv, p7 * inv, p8 * inv, p9 * inv, p10 * inv, p11 * inv,
+    )  # fmt: skip
 
 
 # Below this sum of the raw fields, 1/total may overflow (subnormal total) or the
@@ -304,21 +347,160 @@ def receptive_fields(
 _TINY_TOTAL = 1e-200
 
 
-def _receptive_fields_log(
-    rate1: float, rate2: float, layers: tuple[tuple[tuple[float, float, float, float], ...], ...]
-) -> list[float]:
+def receptive_fields_log(rate1: float, rate2: float, lay: Sequence[float]) -> Fields:
     """``receptive_fields`` by log-sum-exp: the largest field is exp(0) = 1 before scaling."""
-    logs: list[float] = []
-    for (ma, ia, mb, ib), (mc, ic, md, id_) in layers:
-        a1 = -(rate1 - ma) * (rate1 - ma) * ia
-        a2 = -(rate1 - mb) * (rate1 - mb) * ib
-        b1 = -(rate2 - mc) * (rate2 - mc) * ic
-        b2 = -(rate2 - md) * (rate2 - md) * id_
-        logs += (a1 + b1, a1 + b2, a2 + b1, a2 + b2)
-    top = max(logs)
-    raw = [math.exp(v - top) for v in logs]
-    inv = 1.0 / sum(raw)
-    return [r * inv for r in raw]
+    a1, a2, b1, b2 = layer_exponents(rate1, rate2, lay, 0)
+    c1, c2, d1, d2 = layer_exponents(rate1, rate2, lay, 8)
+    e1, e2, f1, f2 = layer_exponents(rate1, rate2, lay, 16)
+    logs = (
+        a1 + b1, a1 + b2, a2 + b1, a2 + b2, c1 + d1, c1 + d2,
+        c2 + d1, c2 + d2, e1 + f1, e1 + f2, e2 + f1, e2 + f2,
+    )  # fmt: skip
+    top = logs[0]
+    for v in logs:
+        if v > top:
+            top = v
+    p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11 = (
+        math.exp(logs[0] - top), math.exp(logs[1] - top), math.exp(logs[2] - top),
+        math.exp(logs[3] - top), math.exp(logs[4] - top), math.exp(logs[5] - top),
+        math.exp(logs[6] - top), math.exp(logs[7] - top), math.exp(logs[8] - top),
+        math.exp(logs[9] - top), math.exp(logs[10] - top), math.exp(logs[11] - top),
+    )  # fmt: skip
+    inv = 1.0 / (0.0 + p0 + p1 + p2 + p3 + p4 + p5 + p6 + p7 + p8 + p9 + p10 + p11)
+    return (
+        p0 * inv, p1 * inv, p2 * inv, p3 * inv, p4 * inv, p5 * inv,
+        p6 * inv, p7 * inv, p8 * inv, p9 * inv, p10 * inv, p11 * inv,
+    )  # fmt: skip
+
+
+def weighted(phi: Sequence[float], w: Sequence[float]) -> float:
+    """Φ · w, summed left to right: f̂_i of eq. 17 (and ĝ_ij of eq. 34's weights)."""
+    return (
+        0.0 + phi[0] * w[0] + phi[1] * w[1] + phi[2] * w[2] + phi[3] * w[3]
+        + phi[4] * w[4] + phi[5] * w[5] + phi[6] * w[6] + phi[7] * w[7]
+        + phi[8] * w[8] + phi[9] * w[9] + phi[10] * w[10] + phi[11] * w[11]
+    )  # fmt: skip
+
+
+def leaky(w: Sequence[float], decay: float, gain: float, phi: Sequence[float]) -> Fields:
+    """Decay · w + gain · Φ: one explicit Euler step of eq. 33's leaky adaptive law."""
+    return (
+        decay * w[0] + gain * phi[0], decay * w[1] + gain * phi[1],
+        decay * w[2] + gain * phi[2], decay * w[3] + gain * phi[3],
+        decay * w[4] + gain * phi[4], decay * w[5] + gain * phi[5],
+        decay * w[6] + gain * phi[6], decay * w[7] + gain * phi[7],
+        decay * w[8] + gain * phi[8], decay * w[9] + gain * phi[9],
+        decay * w[10] + gain * phi[10], decay * w[11] + gain * phi[11],
+    )  # fmt: skip
+
+
+def field_inputs(
+    use_measured: bool, a: float, b: float, dphi1: float, dtheta: float, v_c: float, w_c: float
+) -> tuple[float, float]:
+    """The FCMAC's inputs (rate1, rate2) [rad/s]: measured (φ̇1, θ̇), or the reference's."""
+    if use_measured:
+        return dphi1, dtheta
+    return left_wheel_rate(v_c, w_c, a, b), w_c
+
+
+def fcmac_law(
+    k: LawConstants,
+    g: tuple[float, float, float, float],
+    phi: Fields,
+    w_f1: Fields,
+    w_f2: Fields,
+    E: tuple[float, float],
+    eta: tuple[float, float],
+    started: bool,
+    obs: tuple[float, float, float, float],
+    ref: tuple[float, float, float, float, float, float],
+    cmd: tuple[float, float],
+    dt: float,
+) -> LawStep:
+    """One FCMAC step (eqs. 24, 17, 32-35, 77), the weights, Ê and η after it.
+
+    ``k`` are ``Fcmac.constants``; ``g`` = (g21, g22, g41, g42), the input matrix Ḡ
+    (+ Ĝ) (eq. 55); ``phi`` the fields at the step's inputs (``field_inputs``);
+    ``obs`` = (φ1, φ̇1, θ, θ̇), ``ref`` = (s_d, θ_d, v_d, ω_d, v̇_d, ω̇_d), ``cmd`` =
+    (v_c, ω_c); ``dt`` [s] the Euler step of the adaptive laws. The constants are read
+    by name; the batched loop compiles this function as it is.
+    """
+    a = k.a
+    b = k.b
+    robust = k.robust
+    limit = k.limit
+    g21, g22, g41, g42 = g
+    phi1, dphi1, theta, dtheta = obs
+    s_d, theta_d, v_d, w_d, dv_d, dw_d = ref
+    # planned privileged reference and its analytic acceleration (eq. 7 inverted)
+    phi1_d = left_wheel_rate(s_d, theta_d, a, b)
+    dphi1_d = left_wheel_rate(v_d, w_d, a, b)
+    ddphi1_d = left_wheel_rate(dv_d, dw_d, a, b)
+    dphi1_c = left_wheel_rate(cmd[0], cmd[1], a, b)
+    dtheta_c = cmd[1]
+    if started:
+        eta1, eta2 = eta
+    else:
+        eta1, eta2 = phi1 - phi1_d, theta - theta_d
+    e1 = phi1_d + eta1 - phi1
+    de1 = dphi1_c - dphi1
+    e2 = theta_d + eta2 - theta
+    de2 = dtheta_c - dtheta
+    epb1 = k.pb11 * e1 + k.pb12 * de1
+    epb2 = k.pb21 * e2 + k.pb22 * de2
+
+    fhat1 = weighted(phi, w_f1)
+    fhat2 = weighted(phi, w_f2)
+
+    E1, E2 = E
+    if robust == 1:  # sgn
+        ur1 = E1 * ((epb1 > 0.0) - (epb1 < 0.0))
+        ur2 = E2 * ((epb2 > 0.0) - (epb2 < 0.0))
+    elif robust == 2:  # sat_B
+        ur1 = E1 * clip(epb1 * k.inv_B, 1.0)
+        ur2 = E2 * clip(epb2 * k.inv_B, 1.0)
+    else:
+        ur1 = 0.0
+        ur2 = 0.0
+
+    # −f̄ = M⁻¹ C ẏ, eq. 54
+    r1 = (
+        dtheta * (k.nf2_x4x2 * dphi1 + k.nf2_x4x4 * dtheta)
+        - fhat1 + ddphi1_d + k.l11 * e1 + k.l12 * de1 + ur1
+    )  # fmt: skip
+    r2 = (
+        dtheta * (k.nf4_x4x2 * dphi1 + k.nf4_x4x4 * dtheta)
+        - fhat2 + dw_d + k.l21 * e2 + k.l22 * de2 + ur2
+    )  # fmt: skip
+    det = g21 * g42 - g22 * g41
+    tau1 = (g42 * r1 - g22 * r2) / det
+    tau2 = (g21 * r2 - g41 * r1) / det
+    saturated = abs(tau1) > limit or abs(tau2) > limit
+    if saturated:
+        tau1 = clip(tau1, limit)
+        tau2 = clip(tau2, limit)
+
+    # adaptive laws, explicit Euler over dt
+    if k.adapt_f:
+        w_f1 = leaky(w_f1, 1.0 - dt * k.sf1, -dt * k.gf1 * epb1, phi)
+        w_f2 = leaky(w_f2, 1.0 - dt * k.sf2, -dt * k.gf2 * epb2, phi)
+    if robust != 0:
+        E1 += dt * (k.ge1 * abs(epb1) - k.se1 * E1)
+        E2 += dt * (k.ge2 * abs(epb2) - k.se2 * E2)
+    eta1 += dt * (dphi1_c - dphi1_d)
+    eta2 += dt * (dtheta_c - w_d)
+    return (
+        tau1, tau2, w_f1, w_f2, E1, E2, eta1, eta2,
+        e1, de1, e2, de2, epb1, epb2, fhat1, fhat2, ur1, ur2, saturated,
+    )  # fmt: skip
+
+
+LawStep = tuple[
+    float, float, Fields, Fields, float, float, float, float,
+    float, float, float, float, float, float, float, float, float, float, bool,
+]  # fmt: skip
+"""``fcmac_law``'s result: τ1, τ2 [N m], w_f1, w_f2, Ê1, Ê2, η1, η2, then ``StepInfo``'s
+errors, eᵀPb, f̂, u_r and saturation."""
 
 
 class Fcmac:
@@ -332,22 +514,14 @@ class Fcmac:
             lyapunov_p(config.gains[1], config.q[1]),
         )
         self._pb = tuple((float(P[0, 1]), float(P[1, 1])) for P in self.P)
-        self._layers = tuple(
-            (
-                (m1[0], 1.0 / w1[0] ** 2, m1[1], 1.0 / w1[1] ** 2),
-                (m2[0], 1.0 / w2[0] ** 2, m2[1], 1.0 / w2[1] ** 2),
-            )
-            for m1, m2, w1, w2 in zip(
-                config.means_s1, config.means_s2, config.widths_s1, config.widths_s2, strict=True
-            )
-        )
+        self._lay = field_constants(config)
         G = model.G
         k = model.coefficients
         sigma_min = float(np.linalg.svd(G, compute_uv=False)[-1])
         self.g_weight_bound = config.g_guard * sigma_min / 2.0
         (pb11, pb12), (pb21, pb22) = self._pb
         (l11, l12), (l21, l22) = config.gains
-        self.constants = _StepConstants(
+        self.constants = LawConstants(
             a=k.a,
             b=k.b,
             pb11=pb11,
@@ -380,13 +554,12 @@ class Fcmac:
             se2=config.sigma_e[1],
             limit=config.torque_limit,
         )
-        # a plain tuple to unpack: UNPACK_SEQUENCE's fast path takes exact tuples only
-        self._k = tuple(self.constants)
+        self._g = (k.g21, k.g22, k.g41, k.g42)
 
     def _adapt_g(
         self,
         w_g: tuple[tuple[float, ...], ...],
-        phi: list[float],
+        phi: Sequence[float],
         epb: tuple[float, float],
         tau: tuple[float, float],
         dt: float,
@@ -426,87 +599,25 @@ class Fcmac:
         level; ``dt`` [s] is the time to the next step, over which the adaptive laws
         are integrated.
         """
-        (a, b, pb11, pb12, pb21, pb22, l11, l12, l21, l22,
-         nf2_x4x2, nf2_x4x4, nf4_x4x2, nf4_x4x4, g21, g22, g41, g42,
-         robust, inv_B, use_measured, adapt_f, gf1, gf2, sf1, sf2,
-         ge1, ge2, se1, se2, limit) = self._k  # fmt: skip
-        phi1, dphi1, theta, dtheta = obs
-        s_d, theta_d, v_d, w_d, dv_d, dw_d = ref
-        # planned privileged reference and its analytic acceleration (eq. 7 inverted)
-        phi1_d = left_wheel_rate(s_d, theta_d, a, b)
-        dphi1_d = left_wheel_rate(v_d, w_d, a, b)
-        ddphi1_d = left_wheel_rate(dv_d, dw_d, a, b)
-        dphi1_c = left_wheel_rate(cmd[0], cmd[1], a, b)
-        dtheta_c = cmd[1]
-        if state.started:
-            eta1, eta2 = state.eta
-        else:
-            eta1, eta2 = phi1 - phi1_d, theta - theta_d
-        e1 = phi1_d + eta1 - phi1
-        de1 = dphi1_c - dphi1
-        e2 = theta_d + eta2 - theta
-        de2 = dtheta_c - dtheta
-        epb1 = pb11 * e1 + pb12 * de1
-        epb2 = pb21 * e2 + pb22 * de2
-
-        if use_measured:
-            phi = receptive_fields(dphi1, dtheta, self._layers)
-        else:
-            phi = receptive_fields(dphi1_c, dtheta_c, self._layers)
-        w_f1, w_f2 = state.w_f
-        fhat1 = sum(map(mul, phi, w_f1))
-        fhat2 = sum(map(mul, phi, w_f2))
-
-        E1, E2 = state.E
-        if robust == 1:  # sgn
-            ur1 = E1 * ((epb1 > 0.0) - (epb1 < 0.0))
-            ur2 = E2 * ((epb2 > 0.0) - (epb2 < 0.0))
-        elif robust == 2:  # sat_B
-            ur1 = E1 * max(-1.0, min(1.0, epb1 * inv_B))
-            ur2 = E2 * max(-1.0, min(1.0, epb2 * inv_B))
-        else:
-            ur1 = ur2 = 0.0
-
-        # −f̄ = M⁻¹ C ẏ, eq. 54
-        r1 = (
-            dtheta * (nf2_x4x2 * dphi1 + nf2_x4x4 * dtheta)
-            - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
-        )  # fmt: skip
-        r2 = (
-            dtheta * (nf4_x4x2 * dphi1 + nf4_x4x4 * dtheta)
-            - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
-        )  # fmt: skip
-
+        c = self.constants
+        _, dphi1, _, dtheta = obs
+        phi = receptive_fields(
+            *field_inputs(c.use_measured, c.a, c.b, dphi1, dtheta, cmd[0], cmd[1]), self._lay
+        )
         w_g = state.w_g
+        g = self._g
         if w_g:
-            g21 += sum(map(mul, phi, w_g[0]))
-            g22 += sum(map(mul, phi, w_g[1]))
-            g41 += sum(map(mul, phi, w_g[2]))
-            g42 += sum(map(mul, phi, w_g[3]))
-        det = g21 * g42 - g22 * g41
-        tau1 = (g42 * r1 - g22 * r2) / det
-        tau2 = (g21 * r2 - g41 * r1) / det
-        saturated = abs(tau1) > limit or abs(tau2) > limit
-        if saturated:
-            tau1 = max(-limit, min(limit, tau1))
-            tau2 = max(-limit, min(limit, tau2))
-
-        # adaptive laws, explicit Euler over dt
-        if adapt_f:
-            k1 = -dt * gf1 * epb1
-            k2 = -dt * gf2 * epb2
-            d1 = 1.0 - dt * sf1
-            d2 = 1.0 - dt * sf2
-            w_f1 = tuple([d1 * w + k1 * p for w, p in zip(w_f1, phi)])  # noqa: B905
-            w_f2 = tuple([d2 * w + k2 * p for w, p in zip(w_f2, phi)])  # noqa: B905
+            g = (
+                g[0] + weighted(phi, w_g[0]), g[1] + weighted(phi, w_g[1]),
+                g[2] + weighted(phi, w_g[2]), g[3] + weighted(phi, w_g[3]),
+            )  # fmt: skip
+        (tau1, tau2, w_f1, w_f2, E1, E2, eta1, eta2,
+         e1, de1, e2, de2, epb1, epb2, fhat1, fhat2, ur1, ur2, saturated) = fcmac_law(
+            c, g, phi, state.w_f[0], state.w_f[1], state.E, state.eta, state.started,
+            obs, ref, cmd, dt,
+        )  # fmt: skip
         if w_g:
             w_g = self._adapt_g(w_g, phi, (epb1, epb2), (tau1, tau2), dt)
-        if robust:
-            E1 += dt * (ge1 * abs(epb1) - se1 * E1)
-            E2 += dt * (ge2 * abs(epb2) - se2 * E2)
-        eta1 += dt * (dphi1_c - dphi1_d)
-        eta2 += dt * (dtheta_c - w_d)
-
         new_state = FcmacState((w_f1, w_f2), w_g, (E1, E2), (eta1, eta2), True)
         info = StepInfo(e1, de1, e2, de2, epb1, epb2, fhat1, fhat2, E1, E2, ur1, ur2, saturated)
         return (tau1, tau2), new_state, info

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_fcmac.controller import Fcmac, FcmacConfig
+from wmr_fcmac.controller import Fcmac, FcmacConfig, field_constants
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
 from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
@@ -143,17 +143,6 @@ def _reference(plan: PublishedPlan, period_ns: int, steps: int) -> NDArray[np.fl
     cols = [getattr(ref, name) for name in RefPoint._fields]
     cols += [np.sin(ref.theta), np.cos(ref.theta)]
     return np.ascontiguousarray(np.column_stack(cols))
-
-
-def _layers(config: FcmacConfig) -> list[float]:
-    """The receptive-field constants as ``Fcmac`` computes them: (m, 1/σ²) per block."""
-    out: list[float] = []
-    for m1, m2, w1, w2 in zip(
-        config.means_s1, config.means_s2, config.widths_s1, config.widths_s2, strict=True
-    ):
-        out += (m1[0], 1.0 / w1[0] ** 2, m1[1], 1.0 / w1[1] ** 2)
-        out += (m2[0], 1.0 / w2[0] ** 2, m2[1], 1.0 / w2[1] ** 2)
-    return out
 
 
 def _params(scenario: Scenario, steps: int, period_ns: int) -> dict[str, float]:
@@ -326,7 +315,7 @@ def _simulate(
         )  # fmt: skip
         for name, value in _params(s, steps, period_ns).items():
             p[name][r] = value
-        lay[r] = _layers(s.fcmac)
+        lay[r] = field_constants(s.fcmac)
         x0, y0, th0 = s.sim.initial_pose
         state[r, K.S_X : K.S_TH + 1] = (x0, y0, th0)
         state[r, K.S_WF1 : K.S_WF2 + 12] = s.fcmac.initial_weight

@@ -1,14 +1,14 @@
 """The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
 
 The laws that the cores write as plain functions of floats and tuples are compiled
-from the cores themselves (``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``,
-``trapezoid``), so the batched loop runs the scalar loop's code. The rest still
-repeats, operation for operation, the pure-Python core it names, so that the results
-are the same floats: CPython's ``math.hypot`` (``py_hypot``), ``sum`` of floats
-(``py_sum``), the fuzzy inference of ``FuzzyCompensator``, the FCMAC step of
-``Fcmac.step`` (eqs. 13-19, 24, 32-35). Metrics are streamed (``metrics_update``): no
-trajectory is kept. The compiled code is cached under a digest of ``SOURCES``
-(``wmr_tracking.batch.jit``).
+from the cores themselves: ``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``,
+``trapezoid`` and the FCMAC step (``fcmac_law`` with ``receptive_fields``, eqs. 13-19,
+24, 32-35; computed torque is the same law without adaptation). So the batched loop
+runs the scalar loop's code. The rest still repeats, operation for operation, the
+pure-Python core it names, so that the results are the same floats: CPython's
+``math.hypot`` (``py_hypot``), ``sum`` of floats (``py_sum``) and the fuzzy inference
+of ``FuzzyCompensator``. Metrics are streamed (``metrics_update``): no trajectory is
+kept. The compiled code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from wmr_common import convert
 from wmr_fcmac import baselines
+from wmr_fcmac import controller as fcmac
 from wmr_fuzzy import compensator
 from wmr_fuzzy import kanayama as kanayama_law
 from wmr_sim import dynamics
@@ -29,7 +30,10 @@ from wmr_tracking.batch.jit import keyed_njit
 
 SOURCES = (
     Path(__file__),
-    *(Path(m.__file__ or "") for m in (convert, compensator, kanayama_law, baselines, dynamics)),
+    *(
+        Path(m.__file__ or "")
+        for m in (convert, compensator, kanayama_law, baselines, fcmac, dynamics)
+    ),
 )
 """This file and every core module it compiles laws from: the cache's key (``jit``)."""
 
@@ -41,6 +45,15 @@ kanayama = njit(kanayama_law.kanayama)
 pi_law = njit(baselines.pi_law)
 rk4 = njit(dynamics.rk4)
 trapezoid = njit(compensator.trapezoid)
+left_wheel_rate = njit(dynamics.left_wheel_rate)
+layer_exponents = njit(fcmac.layer_exponents)
+layer_fields = njit(fcmac.layer_fields)
+receptive_fields_log = njit(fcmac.receptive_fields_log)
+receptive_fields = njit(fcmac.receptive_fields)
+weighted = njit(fcmac.weighted)
+leaky = njit(fcmac.leaky)
+field_inputs = njit(fcmac.field_inputs)
+fcmac_law = njit(fcmac.fcmac_law)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -183,16 +196,6 @@ def _neumaier(acc: Array, i: int, x: float) -> None:
 
 
 @njit
-def _sign(x: float) -> float:
-    """Python's ``(x > 0.0) - (x < 0.0)`` as a float (sgn of eq. 77)."""
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return 0.0
-
-
-@njit
 def _membership(pts: Array, x: float) -> float:
     """``wmr_fuzzy.compensator.membership`` of a trapezoid (a triangle has c = b)."""
     return trapezoid(pts[0], pts[1], pts[2], pts[3], x)
@@ -235,51 +238,6 @@ def _active(
             mu[n] = m
             n += 1
     return n
-
-
-@njit
-def _fields(r1: float, r2: float, lay: Array, raw: Array, phi: Array, comp: bool) -> None:
-    """``receptive_fields``: the 12 normalized fields Φ (eqs. 14-18) into ``phi``."""
-    for m in range(3):
-        o = 8 * m
-        d = r1 - lay[o]
-        a1 = math.exp(-d * d * lay[o + 1])
-        d = r1 - lay[o + 2]
-        a2 = math.exp(-d * d * lay[o + 3])
-        d = r2 - lay[o + 4]
-        b1 = math.exp(-d * d * lay[o + 5])
-        d = r2 - lay[o + 6]
-        b2 = math.exp(-d * d * lay[o + 7])
-        raw[4 * m] = a1 * b1
-        raw[4 * m + 1] = a1 * b2
-        raw[4 * m + 2] = a2 * b1
-        raw[4 * m + 3] = a2 * b2
-    total = py_sum(raw, 12, comp)
-    if total < _TINY_TOTAL:
-        for m in range(3):
-            o = 8 * m
-            d = r1 - lay[o]
-            a1 = -d * d * lay[o + 1]
-            d = r1 - lay[o + 2]
-            a2 = -d * d * lay[o + 3]
-            d = r2 - lay[o + 4]
-            b1 = -d * d * lay[o + 5]
-            d = r2 - lay[o + 6]
-            b2 = -d * d * lay[o + 7]
-            raw[4 * m] = a1 + b1
-            raw[4 * m + 1] = a1 + b2
-            raw[4 * m + 2] = a2 + b1
-            raw[4 * m + 3] = a2 + b2
-        top = raw[0]
-        for q in range(1, 12):
-            if raw[q] > top:
-                top = raw[q]
-        for q in range(12):
-            raw[q] = math.exp(raw[q] - top)
-        total = py_sum(raw, 12, comp)
-    inv = 1.0 / total
-    for q in range(12):
-        phi[q] = raw[q] * inv
 
 
 @njit
@@ -359,6 +317,15 @@ def stream_arrays(
 
 
 @njit
+def _fields_of(a: Array, o: int) -> fcmac.Fields:
+    """The 12 floats a[o:o + 12] as the tuple the FCMAC law takes."""
+    return (
+        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5],
+        a[o + 6], a[o + 7], a[o + 8], a[o + 9], a[o + 10], a[o + 11],
+    )  # fmt: skip
+
+
+@njit
 def _run_chunk(
     r: int,
     k0: int,
@@ -395,46 +362,29 @@ def _run_chunk(
     a = pr.a
     b = pr.b
     two_mu_b = pr.two_mu_b
-    f2_x4x2 = pr.f2_x4x2
-    f2_x4x4 = pr.f2_x4x4
-    f4_x4x2 = pr.f4_x4x2
-    f4_x4x4 = pr.f4_x4x4
     g21 = pr.g21
     g22 = pr.g22
     g41 = pr.g41
     g42 = pr.g42
-    pb11 = pr.pb11
-    pb12 = pr.pb12
-    pb21 = pr.pb21
-    pb22 = pr.pb22
-    l11 = pr.l11
-    l12 = pr.l12
-    l21 = pr.l21
-    l22 = pr.l22
-    nf2_x4x2 = pr.nf2_x4x2
-    nf2_x4x4 = pr.nf2_x4x4
-    nf4_x4x2 = pr.nf4_x4x2
-    nf4_x4x4 = pr.nf4_x4x4
-    c_g21 = pr.c_g21
-    c_g22 = pr.c_g22
-    c_g41 = pr.c_g41
-    c_g42 = pr.c_g42
-    inv_B = pr.inv_B
-    gf1 = pr.gf1
-    gf2 = pr.gf2
-    sf1 = pr.sf1
-    sf2 = pr.sf2
-    ge1 = pr.ge1
-    ge2 = pr.ge2
-    se1 = pr.se1
-    se2 = pr.se2
     limit = pr.limit
-    kx = pr.kx
-    ky = pr.ky
-    kt = pr.kt
-    kp = pr.kp
-    ki = pr.ki
     dt = pr.dt
+    by_law = dyn != DYN_PI  # fcmac and ctc
+    fcmac_on = dyn == DYN_FCMAC
+    # ctc is the FCMAC law on the nominal model: f̂ ≡ 0, no adaptation, u_r ≡ 0
+    law_robust = robust if fcmac_on else 0
+    law_adapt_f = adapt_f and fcmac_on
+    law_k = fcmac.LawConstants(
+        a=a, b=b, pb11=pr.pb11, pb12=pr.pb12, pb21=pr.pb21, pb22=pr.pb22,
+        l11=pr.l11, l12=pr.l12, l21=pr.l21, l22=pr.l22,
+        nf2_x4x2=pr.nf2_x4x2, nf2_x4x4=pr.nf2_x4x4, nf4_x4x2=pr.nf4_x4x2, nf4_x4x4=pr.nf4_x4x4,
+        g21=pr.c_g21, g22=pr.c_g22, g41=pr.c_g41, g42=pr.c_g42,
+        robust=law_robust, inv_B=pr.inv_B, use_measured=measured,
+        adapt_f=law_adapt_f, gf1=pr.gf1, gf2=pr.gf2, sf1=pr.sf1, sf2=pr.sf2,
+        ge1=pr.ge1, ge2=pr.ge2, se1=pr.se1, se2=pr.se2, limit=limit,
+    )  # fmt: skip
+    g_bar = (pr.c_g21, pr.c_g22, pr.c_g41, pr.c_g42)
+    kanayama_gains = (pr.kx, pr.ky, pr.kt)
+    pi_gains = (pr.kp, pr.ki)
     delta_f1 = pr.delta_f1
     delta_f2 = pr.delta_f2
     amplitude = pr.amplitude
@@ -444,14 +394,17 @@ def _run_chunk(
     st = state[r]
     ac = acc[r]
     x, y, th, p1, p2, w1, w2 = st[0], st[1], st[2], st[3], st[4], st[5], st[6]
-    wf1 = st[S_WF1 : S_WF1 + 12].copy()
-    wf2 = st[S_WF2 : S_WF2 + 12].copy()
-    E1, E2, eta1, eta2 = st[S_E1], st[S_E2], st[S_ETA1], st[S_ETA2]
+    zero = _fields_of(np.zeros(12), 0)
+    wf1 = zero
+    wf2 = zero
+    E = (0.0, 0.0)
+    if fcmac_on:
+        wf1 = _fields_of(st, S_WF1)
+        wf2 = _fields_of(st, S_WF2)
+        E = (st[S_E1], st[S_E2])
+    eta = (st[S_ETA1], st[S_ETA2])
     started = st[S_STARTED] != 0.0
     int1, int2 = st[S_I1], st[S_I2]
-    raw = np.empty(12)
-    phi = np.empty(12)
-    prod = np.empty(12)
     maxs = points.shape[2]
     i_de = np.empty(maxs, dtype=np.int64)
     i_vt = np.empty(maxs, dtype=np.int64)
@@ -459,7 +412,9 @@ def _run_chunk(
     m_de = np.empty(maxs)
     m_vt = np.empty(maxs)
     m_th = np.empty(maxs)
-    coefficients = (a, b, two_mu_b, f2_x4x2, f2_x4x4, f4_x4x2, f4_x4x4, g21, g22, g41, g42)
+    coefficients = (
+        a, b, two_mu_b, pr.f2_x4x2, pr.f2_x4x4, pr.f4_x4x2, pr.f4_x4x4, g21, g22, g41, g42,
+    )  # fmt: skip
     for k in range(k0, end):
         rk = ref[g, k]
         x_d, y_d, theta_d, v_d, w_d, dv_d, dw_d, s_d, sin_d, cos_d = (
@@ -525,89 +480,32 @@ def _run_chunk(
             v_c = v_d + ddv
             w_c = w_d + ddw
         elif kin == KIN_KANAYAMA:
-            v_c, w_c = kanayama(x_e, y_e, theta_e, v_d, w_d, (kx, ky, kt))
+            v_c, w_c = kanayama(x_e, y_e, theta_e, v_d, w_d, kanayama_gains)
         else:
             v_c = v_d
             w_c = w_d
         # dynamic level: torques
-        phi1_d = (s_d - b * theta_d) / a
-        dphi1_d = (v_d - b * w_d) / a
-        ddphi1_d = (dv_d - b * dw_d) / a
-        dphi1_c = (v_c - b * w_c) / a
-        dtheta_c = w_c
-        if not started:
-            eta1 = p1 - phi1_d
-            eta2 = th - theta_d
         fhat1 = 0.0
         fhat2 = 0.0
-        if dyn == DYN_PI:
-            e_r1 = dphi1_c - w1
+        if by_law:
+            phi = zero
+            if fcmac_on:
+                r1, r2 = field_inputs(measured, a, b, w1, w2, v_c, w_c)
+                phi = receptive_fields(r1, r2, lay_r)
+            out = fcmac_law(
+                law_k, g_bar, phi, wf1, wf2, E, eta, started,
+                (p1, w1, th, w2), (s_d, theta_d, v_d, w_d, dv_d, dw_d), (v_c, w_c), dt,
+            )  # fmt: skip
+            tau1, tau2, wf1, wf2 = out[0], out[1], out[2], out[3]
+            E = (out[4], out[5])
+            eta = (out[6], out[7])
+            fhat1, fhat2, saturated = out[14], out[15], out[18]
+        else:
+            e_r1 = left_wheel_rate(v_c, w_c, a, b) - w1
             e_r2 = (v_c + b * w_c) / a - (w1 + two_mu_b * w2)
             tau1, tau2, int1, int2, saturated = pi_law(
-                (e_r1, e_r2), (int1, int2), (kp, ki), limit, dt
+                (e_r1, e_r2), (int1, int2), pi_gains, limit, dt
             )
-            E_info1 = 0.0
-            E_info2 = 0.0
-        else:
-            e1 = phi1_d + eta1 - p1
-            de1 = dphi1_c - w1
-            e2 = theta_d + eta2 - th
-            de2 = dtheta_c - w2
-            epb1 = pb11 * e1 + pb12 * de1
-            epb2 = pb21 * e2 + pb22 * de2
-            ur1 = 0.0
-            ur2 = 0.0
-            if dyn == DYN_FCMAC:
-                if measured:
-                    _fields(w1, w2, lay_r, raw, phi, comp)
-                else:
-                    _fields(dphi1_c, dtheta_c, lay_r, raw, phi, comp)
-                for q in range(12):
-                    prod[q] = phi[q] * wf1[q]
-                fhat1 = py_sum(prod, 12, comp)
-                for q in range(12):
-                    prod[q] = phi[q] * wf2[q]
-                fhat2 = py_sum(prod, 12, comp)
-                if robust == 1:
-                    ur1 = E1 * _sign(epb1)
-                    ur2 = E2 * _sign(epb2)
-                elif robust == 2:
-                    ur1 = E1 * clip(epb1 * inv_B, 1.0)
-                    ur2 = E2 * clip(epb2 * inv_B, 1.0)
-            r1 = (
-                w2 * (nf2_x4x2 * w1 + nf2_x4x4 * w2)
-                - fhat1 + ddphi1_d + l11 * e1 + l12 * de1 + ur1
-            )  # fmt: skip
-            r2 = (
-                w2 * (nf4_x4x2 * w1 + nf4_x4x4 * w2)
-                - fhat2 + dw_d + l21 * e2 + l22 * de2 + ur2
-            )  # fmt: skip
-            det = c_g21 * c_g42 - c_g22 * c_g41
-            tau1 = (c_g42 * r1 - c_g22 * r2) / det
-            tau2 = (c_g21 * r2 - c_g41 * r1) / det
-            saturated = abs(tau1) > limit or abs(tau2) > limit
-            if saturated:
-                tau1 = clip(tau1, limit)
-                tau2 = clip(tau2, limit)
-            if dyn == DYN_FCMAC:
-                if adapt_f:
-                    k1 = -dt * gf1 * epb1
-                    k2 = -dt * gf2 * epb2
-                    d1 = 1.0 - dt * sf1
-                    d2 = 1.0 - dt * sf2
-                    for q in range(12):
-                        wf1[q] = d1 * wf1[q] + k1 * phi[q]
-                        wf2[q] = d2 * wf2[q] + k2 * phi[q]
-                if robust != 0:
-                    E1 += dt * (ge1 * abs(epb1) - se1 * E1)
-                    E2 += dt * (ge2 * abs(epb2) - se2 * E2)
-                E_info1 = E1
-                E_info2 = E2
-            else:
-                E_info1 = 0.0
-                E_info2 = 0.0
-        eta1 += dt * (dphi1_c - dphi1_d)
-        eta2 += dt * (dtheta_c - w_d)
         started = True
         # streamed metrics of step k
         t_k = float(k * period_ns) / 1e9
@@ -617,8 +515,8 @@ def _run_chunk(
         )  # fmt: skip
         ac[A_FHAT1] = fhat1
         ac[A_FHAT2] = fhat2
-        ac[A_EF1] = E_info1
-        ac[A_EF2] = E_info2
+        ac[A_EF1] = E[0]
+        ac[A_EF2] = E[1]
         if saturated:
             ac[A_SATURATED] += 1.0
         # plant: RK4 over dt with τ and Δf + d held (Integrator.step)
@@ -634,9 +532,11 @@ def _run_chunk(
             coefficients, dt, substeps, u1, u2, (x, y, th, p1, p2, w1, w2)
         )
     st[0], st[1], st[2], st[3], st[4], st[5], st[6] = x, y, th, p1, p2, w1, w2
-    st[S_WF1 : S_WF1 + 12] = wf1
-    st[S_WF2 : S_WF2 + 12] = wf2
-    st[S_E1], st[S_E2], st[S_ETA1], st[S_ETA2] = E1, E2, eta1, eta2
+    for q in range(12):
+        st[S_WF1 + q] = wf1[q]
+        st[S_WF2 + q] = wf2[q]
+    st[S_E1], st[S_E2] = E
+    st[S_ETA1], st[S_ETA2] = eta
     st[S_STARTED] = 1.0 if started else 0.0
     st[S_I1], st[S_I2] = int1, int2
 
