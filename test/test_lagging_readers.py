@@ -197,9 +197,11 @@ def test_a_recorder_that_lost_messages_says_so(
     steps = 7000
     bag = tmp_path / "bag"
     with recorded_sim(context, domain, bag, "burst_sim") as (pub, status, recorder):
-        time.sleep(0.5)  # let the match settle on both sides
         report = SimStatus(steps * PERIOD_NS, steps, PERIOD_NS, 0.0, True, "lockstep")
         status.publish(String(data=report.to_json()))
+        # the report is in the recorder's reader before it stops (under load, half a
+        # second had not been enough: it recorded nothing, knew of no run, and exited 0)
+        assert status.wait_for_all_acked(Duration(seconds=60)), recorder.output()
         recorder.signal(signal.SIGSTOP)
         try:
             for k in range(steps + 1):
