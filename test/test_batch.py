@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
@@ -13,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from wmr_fuzzy import compensator
 from wmr_sim.dynamics import left_wheel_rate
 from wmr_tracking import batch
 from wmr_tracking.batch import kernel
@@ -163,14 +163,23 @@ def test_an_empty_batch_is_empty() -> None:
     assert batch.run_batch([]) == []
 
 
-def test_cpython_hypot_and_sum_are_reproduced() -> None:
+def test_the_compiled_posture_error_and_sums_are_the_cores_to_the_bit() -> None:
+    """The kernel's posture error is the core's, compiled: the same floats at any scale.
+
+    (With ``math.hypot`` in the core they would differ: CPython's and libm's disagree in
+    the last bit for about 1 pair in 200.)
+    """
     rng = np.random.default_rng(4)
-    x = rng.standard_normal(20_000) * 10.0 ** rng.integers(-300, 300, 20_000)
-    y = rng.standard_normal(20_000) * 10.0 ** rng.integers(-3, 3, 20_000)
-    for a, b in zip(x.tolist(), y.tolist(), strict=True):
-        assert kernel.py_hypot(a, b) == math.hypot(a, b)
+    n = 20_000
+    scale = 10.0 ** rng.integers(-150, 150, (n, 1))
+    pose = rng.standard_normal((n, 6)) * np.array([1, 1, 0, 1, 1, 0]) * scale
+    pose[:, [2, 5]] = rng.uniform(-10.0, 10.0, (n, 2))
+    for row in pose.tolist():
+        assert kernel.posture_error(*row) == compensator.posture_error(*row), row
     for values in rng.standard_normal((200, 12)) * 10.0 ** rng.integers(-5, 5, (200, 12)):
-        assert kernel.py_sum(values, 12, batch._COMPENSATED_SUM) == sum(values.tolist())
+        n_used = int(rng.integers(0, 13))
+        pairs = list(enumerate(values[:n_used].tolist()))
+        assert kernel.plain_sum(values, n_used) == compensator._total(pairs)
 
 
 def _series(

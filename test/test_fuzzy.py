@@ -25,7 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wmr_common.config import config_dir, load_yaml
-from wmr_common.convert import wrap_angle
+from wmr_common.convert import distance, wrap_angle
 from wmr_fuzzy.compensator import (
     DOMAINS,
     INPUTS,
@@ -438,7 +438,11 @@ def test_posture_error_fields(
     x: float, y: float, theta: float, x_d: float, y_d: float, theta_d: float
 ) -> None:
     err = posture_error(x, y, theta, x_d, y_d, theta_d)
-    assert err.de == math.hypot(err.x_e, err.y_e)
+    # √(x_e² + y_e²) in plain operations the batched loop compiles to the same bits,
+    # within 2 ulp of the correctly rounded hypot
+    assert err.de == distance(err.x_e, err.y_e)
+    exact = math.hypot(err.x_e, err.y_e)
+    assert abs(err.de - exact) <= 2 * math.ulp(exact)
     assert err.de == pytest.approx(math.hypot(x_d - x, y_d - y), rel=1e-12, abs=1e-12)
     assert err.vartheta_e == math.atan2(err.y_e, err.x_e)
     assert -math.pi < err.theta_e <= math.pi

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from wmr_common.convert import (
     clip,
+    distance,
     quaternion_to_yaw,
     unwrap_towards,
     unwrap_towards_array,
@@ -167,6 +168,19 @@ def test_wrap_angle_is_the_fmod_form(angles: list[float]) -> None:
 def test_clip_is_max_of_min(value: float, limit: float) -> None:
     got, want = clip(value, limit), max(-limit, min(limit, value))
     assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
+
+
+FINITE = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@given(FINITE, FINITE)
+def test_distance_is_within_2_ulp_of_hypot_at_any_scale(x: float, y: float) -> None:
+    exact = math.hypot(x, y)
+    got = distance(x, y)
+    if math.isinf(exact):
+        return  # |(x, y)| beyond the largest float
+    assert abs(got - exact) <= 2 * math.ulp(exact), (got, exact)
+    assert got == distance(y, x) == distance(-x, y) == distance(x, -y)
 
 
 @given(ANGLES, ANGLES)

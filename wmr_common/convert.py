@@ -101,6 +101,21 @@ def wrap_angle(angle: float) -> float:
     return wrapped - math.pi
 
 
+def distance(x: float, y: float) -> float:
+    """√(x² + y²), in plain float operations that compiled code repeats to the bit.
+
+    Not ``math.hypot``: CPython's and libm's (which compiled code calls) differ in the
+    last bit for about 1 pair in 200. Within 2 ulp of the exact value; scaled outside
+    1e-150 < max(|x|, |y|) < 1e150, where the squares would underflow or overflow.
+    """
+    m = abs(x) if abs(x) > abs(y) else abs(y)
+    if 1e-150 < m < 1e150 or m == 0.0:
+        return math.sqrt(x * x + y * y)
+    x /= m
+    y /= m
+    return m * math.sqrt(x * x + y * y)
+
+
 def clip(value: float, limit: float) -> float:
     """``max(-limit, min(limit, value))`` in comparisons a compiler keeps: NaN gives ``limit``."""
     low = value if value < limit else limit

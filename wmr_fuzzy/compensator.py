@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wmr_common import checks
-from wmr_common.convert import wrap_angle
+from wmr_common.convert import distance, wrap_angle
 from wmr_common.fields import check_ranges, spec
 from wmr_fuzzy.kanayama import KINEMATIC_CONTROLLERS, RULE_TABLES, kanayama
 
@@ -297,6 +297,14 @@ class _Variable:
         return [(k, s * x + c) for k, s, c in self.pieces[i] if s * x + c > 0.0]
 
 
+def _total(active: list[tuple[int, float]]) -> float:
+    """The memberships' sum, left to right (Python's sum() is compensated from 3.12 on)."""
+    total = 0.0
+    for _, m in active:
+        total += m
+    return total
+
+
 class PostureError(NamedTuple):
     """Body-frame posture error (eq. 12) and the fuzzy inputs derived from it."""
 
@@ -310,7 +318,10 @@ class PostureError(NamedTuple):
 def posture_error(
     x: float, y: float, theta: float, x_d: float, y_d: float, theta_d: float
 ) -> PostureError:
-    """Body-frame posture error, eq. 12 with θ restored (docs/paper_notes.md) [m, m, rad]."""
+    """Body-frame posture error, eq. 12 with θ restored (docs/paper_notes.md) [m, m, rad].
+
+    A plain function of floats: the batched loop compiles it as it is.
+    """
     dx = x_d - x
     dy = y_d - y
     cos_t = math.cos(theta)
@@ -318,7 +329,7 @@ def posture_error(
     x_e = cos_t * dx + sin_t * dy
     y_e = -sin_t * dx + cos_t * dy
     return PostureError(
-        x_e, y_e, wrap_angle(theta_d - theta), math.hypot(x_e, y_e), math.atan2(y_e, x_e)
+        x_e, y_e, wrap_angle(theta_d - theta), distance(x_e, y_e), math.atan2(y_e, x_e)
     )
 
 
@@ -391,7 +402,7 @@ class FuzzyCompensator:
                         cv, cw = row[k]
                         num_v += w * cv
                         num_w += w * cw
-            den = sum(m for _, m in m_de) * sum(m for _, m in m_vt) * sum(m for _, m in m_th)
+            den = _total(m_de) * _total(m_vt) * _total(m_th)
         else:
             den = 0.0
             for i, mu_i in m_de:

@@ -22,7 +22,6 @@ digest of the kernel's sources (``wmr_tracking.batch.jit``).
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -30,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wmr_fcmac.controller import Fcmac, FcmacConfig, field_constants
+from wmr_fcmac.controller import ROBUST_TERMS, Fcmac, FcmacConfig, field_constants
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
 from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
@@ -73,9 +72,6 @@ _CONFIG_TYPES: dict[str, type] = {
     "sim": SimConfig,
     "robot": RobotConfig,
 }
-
-# CPython's sum() of floats is compensated (Neumaier) from 3.12 on.
-_COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 
 def supports(scenario: Scenario) -> str | None:
@@ -309,9 +305,8 @@ def _simulate(
         dyn = DYNAMIC[s.fcmac.controller]
         ip[r] = (
             steps, period_ns, fuzzy_index[fkey], g, kin, dyn,
-            ("none", "sgn", "sat").index(s.fcmac.robust), s.fcmac.inputs == "measured",
+            ROBUST_TERMS.index(s.fcmac.robust), s.fcmac.inputs == "measured",
             s.fcmac.adapt_f, s.sim.substeps, s.sim.disturbance_amplitude > 0.0,
-            _COMPENSATED_SUM,
         )  # fmt: skip
         for name, value in _params(s, steps, period_ns).items():
             p[name][r] = value

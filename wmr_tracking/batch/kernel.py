@@ -1,14 +1,14 @@
 """The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
 
 The laws that the cores write as plain functions of floats and tuples are compiled
-from the cores themselves: ``clip``, ``wrap``, ``kanayama``, ``pi_law``, ``rk4``,
-``trapezoid`` and the FCMAC step (``fcmac_law`` with ``receptive_fields``, eqs. 13-19,
-24, 32-35; computed torque is the same law without adaptation). So the batched loop
-runs the scalar loop's code. The rest still repeats, operation for operation, the
-pure-Python core it names, so that the results are the same floats: CPython's
-``math.hypot`` (``py_hypot``), ``sum`` of floats (``py_sum``) and the fuzzy inference
-of ``FuzzyCompensator``. Metrics are streamed (``metrics_update``): no trajectory is
-kept. The compiled code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
+from the cores themselves: ``clip``, ``wrap``, ``distance``, ``posture_error`` (eq. 12),
+``kanayama``, ``pi_law``, ``rk4``, ``trapezoid`` and the FCMAC step (``fcmac_law`` with
+``receptive_fields``, eqs. 13-19, 24, 32-35; computed torque is the same law without
+adaptation). So the batched loop runs the scalar loop's code. Two parts still repeat,
+operation for operation, the pure-Python core they name: the fuzzy inference of
+``FuzzyCompensator.infer`` (its active sets and sums, on arrays here) and the metrics of
+``wmr_tracking.metrics``, streamed (``metrics_update``) so that no trajectory is kept.
+The compiled code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
 """
 
 from __future__ import annotations
@@ -40,11 +40,13 @@ SOURCES = (
 njit = keyed_njit(SOURCES)
 # The cores' laws, compiled: the same code the scalar loop runs in Python.
 clip = njit(convert.clip)
+distance = njit(convert.distance)
 wrap = njit(convert.wrap_angle)
 kanayama = njit(kanayama_law.kanayama)
 pi_law = njit(baselines.pi_law)
 rk4 = njit(dynamics.rk4)
 trapezoid = njit(compensator.trapezoid)
+posture_error = njit(compensator.posture_error)
 left_wheel_rate = njit(dynamics.left_wheel_rate)
 layer_exponents = njit(fcmac.layer_exponents)
 layer_fields = njit(fcmac.layer_fields)
@@ -60,8 +62,8 @@ IntArray = NDArray[np.int64]
 
 # Per-run integer parameters (``ip`` rows).
 I_STEPS, I_PERIOD_NS, I_FUZZY, I_REF, I_KIN, I_DYN, I_ROBUST = 0, 1, 2, 3, 4, 5, 6
-I_MEASURED, I_ADAPT_F, I_SUBSTEPS, I_DISTURBED, I_COMPENSATED_SUM = 7, 8, 9, 10, 11
-N_IP = 12
+I_MEASURED, I_ADAPT_F, I_SUBSTEPS, I_DISTURBED = 7, 8, 9, 10
+N_IP = 11
 KIN_FUZZY, KIN_KANAYAMA, KIN_NONE = 0, 1, 2
 DYN_FCMAC, DYN_CTC, DYN_PI = 0, 1, 2
 
@@ -104,83 +106,14 @@ A_CH1_S, A_CH1_C, A_CH2_S, A_CH2_C, A_TAU1, A_TAU2 = 13, 14, 15, 16, 17, 18
 A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
 N_ACC = 25
 
-_DBL_MIN = 2.2250738585072014e-308
-_TINY_TOTAL = 1e-200
-
 
 @njit
-def _dl_mul(x: float, y: float) -> tuple[float, float]:
-    """x·y as hi + lo (Dekker, Veltkamp split), as CPython 3.11's ``dl_mul``."""
-    t = x * 134217729.0
-    xh = t - (t - x)
-    xl = x - xh
-    t = y * 134217729.0
-    yh = t - (t - y)
-    yl = y - yh
-    p = xh * yh
-    q = xh * yl + xl * yh
-    z = p + q
-    zz = p - z + q + xl * yl
-    return z, zz
-
-
-@njit
-def py_hypot(x: float, y: float) -> float:
-    """CPython 3.11's ``math.hypot(x, y)`` (``vector_norm``), not libm's ``hypot``."""
-    x = abs(x)
-    y = abs(y)
-    mx = x if x > y else y
-    if math.isinf(x) or math.isinf(y):
-        return math.inf
-    if math.isnan(x) or math.isnan(y):
-        return math.nan
-    if mx == 0.0:
-        return mx
-    e = math.frexp(mx)[1]
-    if e < -1023:
-        return _DBL_MIN * py_hypot(x / _DBL_MIN, y / _DBL_MIN)
-    scale = math.ldexp(1.0, -e)
-    csum = 1.0
-    frac1 = 0.0
-    frac2 = 0.0
-    for v in (x, y):
-        v = v * scale
-        ph, pl = _dl_mul(v, v)
-        s = csum + ph
-        frac2 += (csum - s) + ph
-        csum = s
-        frac1 += pl
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    ph, pl = _dl_mul(-h, h)
-    s = csum + ph
-    frac2 += (csum - s) + ph
-    csum = s
-    frac1 += pl
-    v = csum - 1.0 + (frac1 + frac2)
-    h += v / (2.0 * h)
-    return h / scale
-
-
-@njit
-def py_sum(values: Array, n: int, compensated: bool) -> float:
-    """CPython's ``sum`` of ``values[:n]`` (floats): plain before 3.12, Neumaier from 3.12."""
-    f = 0.0
-    if not compensated:
-        for i in range(n):
-            f += values[i]
-        return f
-    c = 0.0
+def plain_sum(values: Array, n: int) -> float:
+    """values[0] + … + values[n - 1], left to right (``compensator._total``'s order)."""
+    total = 0.0
     for i in range(n):
-        x = values[i]
-        t = f + x
-        if abs(f) >= abs(x):
-            c += (f - t) + x
-        else:
-            c += (x - t) + f
-        f = t
-    if c != 0.0 and math.isfinite(c):
-        f += c
-    return f
+        total += values[i]
+    return total
 
 
 @njit
@@ -356,7 +289,6 @@ def _run_chunk(
     adapt_f = ip[r, I_ADAPT_F] != 0
     substeps = ip[r, I_SUBSTEPS]
     disturbed = ip[r, I_DISTURBED] != 0
-    comp = ip[r, I_COMPENSATED_SUM] != 0
     product = fz_product[fz] != 0
     pr = p[r]
     a = pr.a
@@ -426,17 +358,9 @@ def _run_chunk(
         err = math.hypot(mx, my)
         lateral = -sin_d * mx + cos_d * my
         # posture error, eq. 12
-        ddx = x_d - x
-        ddy = y_d - y
-        cos_t = math.cos(th)
-        sin_t = math.sin(th)
-        x_e = cos_t * ddx + sin_t * ddy
-        y_e = -sin_t * ddx + cos_t * ddy
-        theta_e = wrap(theta_d - th)
+        x_e, y_e, theta_e, de, vt = posture_error(x, y, th, x_d, y_d, theta_d)
         # kinematic level: u_c
         if kin == KIN_FUZZY:
-            de = py_hypot(x_e, y_e)
-            vt = math.atan2(y_e, x_e)
             if not (math.isfinite(de) and math.isfinite(vt) and math.isfinite(theta_e)):
                 status[r] = 1
                 break
@@ -456,7 +380,7 @@ def _run_chunk(
                             cell = table[fz, i_de[ia], i_vt[ja], i_th[ka]]
                             num_v += w * cell[0]
                             num_w += w * cell[1]
-                den = py_sum(m_de, n_de, comp) * py_sum(m_vt, n_vt, comp) * py_sum(m_th, n_th, comp)
+                den = plain_sum(m_de, n_de) * plain_sum(m_vt, n_vt) * plain_sum(m_th, n_th)
             else:
                 den = 0.0
                 for ia in range(n_de):
