@@ -1,10 +1,14 @@
 """Lockstep speed of the graph with and without foxglove_bridge and one connected client.
 
     python bench/bench_foxglove.py [--scenario NAME] [--t-end S] [--rounds N]
+                                   [--subscribe all|layout]
 
 Runs the scenario on the four-process graph (the launcher's ``run_graph``), alternately
 without and with ``--foxglove`` (the bridge on 127.0.0.1, a free port) and a client
-subscribed to every channel (``test/foxglove_client.py``, in a process of its own),
+(``test/foxglove_client.py``, in a process of its own) subscribed to every channel, or
+with ``--subscribe layout`` to the topics ``config/foxglove_layout.json`` shows (what the
+Foxglove app asks for with that layout open; the bridge reads a topic only while a client
+subscribes to it),
 ``--rounds`` times each, and prints each run's steps/s (first state to last, start-up
 excluded), the load average, and what the client received; then the medians, how much
 slower the graph was with the bridge, and the median of each round's ratio (with /
@@ -21,6 +25,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import socket
 import statistics
 import subprocess
@@ -50,11 +55,13 @@ from websockets.exceptions import ConnectionClosed
 stop = threading.Event()
 signal.signal(signal.SIGTERM, lambda *_: stop.set())
 c = FoxgloveClient(sys.argv[1])
+only = set(json.loads(sys.argv[3])) if sys.argv[3] else None
 odom, error = False, None
 try:
     c.connect(timeout=120.0)
     while not stop.is_set():
-        fresh = [i for i in c.channels if i not in c.subscribed.values()]
+        fresh = [i for i in c.channels if i not in c.subscribed.values()
+                 and (only is None or c.channels[i].topic in only)]
         if fresh:
             c.subscribe(fresh)
             odom = odom or "/odom" in {c.channels[i].topic for i in fresh}
@@ -72,13 +79,24 @@ print(json.dumps({"channels": len(c.subscribed), "messages": received, "odom": o
 """
 
 
-class ClientProcess:
-    """A protocol client in its own process (not this one's GIL), subscribed to every channel."""
+LAYOUT = Path(__file__).resolve().parents[1] / "config" / "foxglove_layout.json"
 
-    def __init__(self, port: int) -> None:
+
+def layout_topics(path: Path = LAYOUT) -> list[str]:
+    """Every topic name the layout mentions (its panels' topics and message paths)."""
+    found = set(re.findall(r'"(/[A-Za-z0-9_/]+)', path.read_text(encoding="utf-8")))
+    return sorted(found)
+
+
+class ClientProcess:
+    """A protocol client in its own process (not this one's GIL), subscribed to ``topics``
+    (every channel if None)."""
+
+    def __init__(self, port: int, topics: list[str] | None) -> None:
         test_dir = str(Path(__file__).resolve().parents[1] / "test")
+        only = json.dumps(topics) if topics is not None else ""
         self.popen = subprocess.Popen(
-            [sys.executable, "-c", CLIENT, f"ws://127.0.0.1:{port}", test_dir],
+            [sys.executable, "-c", CLIENT, f"ws://127.0.0.1:{port}", test_dir, only],
             stdout=subprocess.PIPE,
             text=True,
         )
@@ -100,7 +118,12 @@ def main() -> int:
     parser.add_argument("--scenario", default="fig9_a")
     parser.add_argument("--t-end", type=float, default=10.0, help="sim time per run [s]")
     parser.add_argument("--rounds", type=int, default=3, help="runs of each kind, alternated")
+    parser.add_argument(
+        "--subscribe", choices=("all", "layout"), default="all",
+        help="the client's channels: every one, or the shipped layout's topics",
+    )  # fmt: skip
     args = parser.parse_args()
+    topics = layout_topics() if args.subscribe == "layout" else None
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     scenario = load_scenario(args.scenario)
     log = run(scenario, t_end=args.t_end)
@@ -108,7 +131,8 @@ def main() -> int:
         f"Python {platform.python_version()}, {os.cpu_count()} cores; {args.scenario}, "
         f"{args.t_end:g} s of sim time at {scenario.sim.control_rate:g} Hz, four processes, "
         f"lockstep; yardstick: the headless loop {log.steps / log.wall_s:,.0f} steps/s "
-        f"(load {os.getloadavg()[0]:.2f})",
+        f"(load {os.getloadavg()[0]:.2f}); the client subscribes to "
+        + ("every channel" if topics is None else ", ".join(topics)),
         flush=True,
     )
     print(f"{'run':<26}{'steps/s':>9}{'load':>7}   client", flush=True)
@@ -117,7 +141,7 @@ def main() -> int:
     for round_ in range(args.rounds):
         for with_bridge in (False, True):
             port = free_port() if with_bridge else None
-            client = ClientProcess(port) if port is not None else None
+            client = ClientProcess(port, topics) if port is not None else None
             try:
                 results, _ = run_graph(
                     args.scenario, t_end=args.t_end, timeout=900.0, foxglove=port

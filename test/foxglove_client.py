@@ -260,6 +260,15 @@ class FoxgloveClient:
         if subs:
             self.connection.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
+    def unsubscribe(self, channel_ids: list[int]) -> None:
+        """End the subscriptions to these channels."""
+        assert self.connection is not None
+        ids = [s for s, c in self.subscribed.items() if c in channel_ids]
+        for sid in ids:
+            del self.subscribed[sid]
+        if ids:
+            self.connection.send(json.dumps({"op": "unsubscribe", "subscriptionIds": ids}))
+
     def channel(self, topic: str) -> Channel:
         return next(c for c in self.channels.values() if c.topic == topic)
 

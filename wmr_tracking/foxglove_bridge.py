@@ -14,8 +14,11 @@ sized from the sim's robot config), ``/foxglove/plan`` (the plan as a line) and
 ``/foxglove/trail`` (where the robot went). The geometry and the throttling are
 ``wmr_tracking.foxglove_scene``; this module is the rclpy and SDK glue.
 
-It never slows the graph. Its subscriptions are best effort (latched topics: reliable
-transient local, depth 1) and KEEP_LAST, so no publisher waits for it or resends to it,
+It reads a topic only while a client subscribes to its channel (as ROS's own
+foxglove_bridge does), except ``EAGER_TOPICS`` and the latched ones: every message a
+reader takes costs the graph's cores, read or not. Its subscriptions are best effort
+(latched topics: reliable transient local, depth 1) and KEEP_LAST, so no publisher
+waits for it or resends to it,
 and it publishes nothing the sim waits for (``/wmr/recorder_progress`` is the recorder's
 alone). Its node is spun by no executor: a loop of ``tick_s`` takes, per topic, what the
 subscription holds (depth 1 when throttled: the newest) and sends at most
@@ -57,6 +60,9 @@ from wmr_tracking.foxglove_scene import (
 ODOM_TOPIC = "/odom"
 PLAN_TOPIC = "/plan"
 SIM_CONFIG_TOPIC = "/wmr/node_config/sim_node"
+EAGER_TOPICS = frozenset({ODOM_TOPIC, PLAN_TOPIC, SIM_CONFIG_TOPIC, "/joint_states"})
+"""Read from the start, client or not: what the 3D view is drawn from, and /joint_states
+(the sim waits for the bridge to read it and /odom before its first state)."""
 LATCHED_DEPTH = 1
 STREAM_DEPTH_ALL = 1000
 """Depth of a best-effort subscription when every message is forwarded [messages]."""
@@ -64,13 +70,20 @@ STREAM_DEPTH_ALL = 1000
 
 @dataclass
 class Forwarded:
-    """One ROS topic and the foxglove channel it goes out on."""
+    """One ROS topic and the foxglove channel it goes out on.
+
+    ``subscription`` is None while no client subscribes to the channel, unless the topic
+    is ``eager`` (latched, or read by the bridge itself).
+    """
 
     topic: str
     type_name: str
     subscription: Any
     channel: Any
     latched: bool
+    eager: bool
+    cls: Any
+    qos: Any
     last: bytes | None = None
     last_ns: int = 0
 
@@ -86,16 +99,25 @@ class Listener(ServerListener):
         self.pending: set[int] = set()
         self.subscriptions = 0
         self.events: list[str] = []
+        self.changes: list[tuple[int, int]] = []
+        """(channel id, +1 or −1) per subscription and unsubscription, in order."""
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         """A client subscribed to ``channel``."""
         self.subscriptions += 1
         self.pending.add(int(channel.id))
+        self.changes.append((int(channel.id), 1))
         self.events.append(f"client {client.id} subscribed to {channel.topic} ({channel.id})")
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         """A client unsubscribed from ``channel`` (or left, or the channel went)."""
+        self.changes.append((int(channel.id), -1))
         self.events.append(f"client {client.id} unsubscribed from {channel.topic} ({channel.id})")
+
+    def take_changes(self) -> list[tuple[int, int]]:
+        """The subscription changes since the last call."""
+        out, self.changes = self.changes, []
+        return out
 
     def take(self) -> set[int]:
         """The channel ids subscribed to since the last call."""
@@ -213,6 +235,8 @@ class FoxgloveBridge:
         self.forwarded: dict[str, Forwarded] = {}
         self._ignored: set[str] = set()
         self._by_channel: dict[int, Forwarded] = {}
+        self._clients: dict[int, int] = {}
+        """Subscribed clients per channel id."""
         names = channel_names()
         self.transform_channel = FrameTransformChannel(names["transform"])
         self.robot_channel = SceneUpdateChannel(names["robot"])
@@ -297,12 +321,36 @@ class FoxgloveBridge:
             name=type_name, encoding=definition.encoding or "ros2msg", data=definition.text.encode()
         )
         channel = fg.Channel(topic, schema=schema, message_encoding="cdr")
-        sub = self.node.create_subscription(cls, topic, lambda *_: None, qos, raw=True)
-        item = Forwarded(topic, type_name, sub, channel, latched)
+        eager = latched or topic in EAGER_TOPICS
+        item = Forwarded(topic, type_name, None, channel, latched, eager, cls, qos)
         self.forwarded[topic] = item
         self._by_channel[int(channel.id())] = item
+        if eager or self._clients.get(int(channel.id()), 0) > 0:
+            self._open(item)
         mode = "latched" if latched else "best effort"
-        self._log.info(f"forwarding {topic} [{type_name}] {mode} on channel {channel.id()}")
+        when = "" if eager else ", read while a client subscribes"
+        self._log.info(f"forwarding {topic} [{type_name}] {mode} on channel {channel.id()}{when}")
+
+    def _open(self, item: Forwarded) -> None:
+        item.subscription = self.node.create_subscription(
+            item.cls, item.topic, lambda *_: None, item.qos, raw=True
+        )
+
+    def _close(self, item: Forwarded) -> None:
+        self.node.destroy_subscription(item.subscription)
+        item.subscription = None
+
+    def follow_clients(self, changes: Sequence[tuple[int, int]]) -> None:
+        """Read a lazy topic while a client subscribes to its channel, and only then."""
+        for cid, delta in changes:
+            self._clients[cid] = max(0, self._clients.get(cid, 0) + delta)
+            item = self._by_channel.get(cid)
+            if item is None or item.eager:
+                continue
+            if self._clients[cid] > 0 and item.subscription is None:
+                self._open(item)
+            elif self._clients[cid] == 0 and item.subscription is not None:
+                self._close(item)
 
     # --- taking and forwarding ---------------------------------------------------------
 
@@ -314,6 +362,8 @@ class FoxgloveBridge:
     def forward(self) -> None:
         """Take what each subscription holds; send it; note the odometry, the plan, the robot."""
         for item in self.forwarded.values():
+            if item.subscription is None:
+                continue
             taken = self._take(item)
             if not taken:
                 continue
@@ -440,6 +490,8 @@ class FoxgloveBridge:
             self.forward()
         if self._scene.due(now_s):
             self.scene()
+        if self.listener.changes:
+            self.follow_clients(self.listener.take_changes())
         if self.listener.pending:
             self.resend(self.listener.take())
         if self.listener.events:
