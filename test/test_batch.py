@@ -178,8 +178,7 @@ def test_the_compiled_posture_error_and_sums_are_the_cores_to_the_bit() -> None:
         assert kernel.posture_error(*row) == compensator.posture_error(*row), row
     for values in rng.standard_normal((200, 12)) * 10.0 ** rng.integers(-5, 5, (200, 12)):
         n_used = int(rng.integers(0, 13))
-        pairs = list(enumerate(values[:n_used].tolist()))
-        assert kernel.plain_sum(values, n_used) == compensator._total(pairs)
+        assert kernel.total(values, n_used) == compensator.total(values[:n_used].tolist(), n_used)
 
 
 def _series(

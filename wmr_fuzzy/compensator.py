@@ -289,20 +289,93 @@ class _Variable:
             return index, 0.0, 1.0
         return index, -1.0 / (d - c), d / (d - c)
 
-    def active(self, x: float) -> list[tuple[int, float]]:
-        """The (set index, membership) pairs with non-zero membership at ``x``."""
+    def active(self, x: float) -> tuple[list[int], list[float]]:
+        """The sets with non-zero membership at ``x``: (their indices, their memberships)."""
+        sets: list[int] = []
+        mus: list[float] = []
         i = bisect_right(self.breaks, x)
         if i and x == self.breaks[i - 1]:
-            return [(k, m) for k, pts in enumerate(self.points) if (m := membership(pts, x)) > 0.0]
-        return [(k, s * x + c) for k, s, c in self.pieces[i] if s * x + c > 0.0]
+            for k, pts in enumerate(self.points):
+                if (m := membership(pts, x)) > 0.0:
+                    sets.append(k)
+                    mus.append(m)
+            return sets, mus
+        for k, slope, intercept in self.pieces[i]:
+            if (m := slope * x + intercept) > 0.0:
+                sets.append(k)
+                mus.append(m)
+        return sets, mus
 
 
-def _total(active: list[tuple[int, float]]) -> float:
-    """The memberships' sum, left to right (Python's sum() is compensated from 3.12 on)."""
-    total = 0.0
-    for _, m in active:
-        total += m
-    return total
+Ints = Sequence[int] | NDArray[np.int64]
+"""Set indices: a list in the scalar loop, an array in the batched loop."""
+Floats = Sequence[float] | NDArray[np.float64]
+"""Memberships: a list in the scalar loop, an array in the batched loop."""
+
+
+def total(values: Floats, n: int) -> float:
+    """values[0] + … + values[n − 1], left to right (Python's sum() is compensated from 3.12)."""
+    out = 0.0
+    for i in range(n):
+        out += values[i]
+    return out
+
+
+def rule_output(
+    product: bool,
+    de_sets: Ints,
+    de_mu: Floats,
+    n_de: int,
+    vt_sets: Ints,
+    vt_mu: Floats,
+    n_vt: int,
+    th_sets: Ints,
+    th_mu: Floats,
+    n_th: int,
+    table: Any,
+) -> tuple[float, float]:
+    """Centre of gravity (Δv [m/s], Δw [rad/s]) of the rules that fire (Sec. 3.1).
+
+    The first ``n_*`` entries of ``*_sets`` and ``*_mu`` are each input's active sets and
+    memberships; ``table[i][j][k]`` the rule's (Δv, Δw) singletons. A rule's strength is
+    the product (``product``) or the minimum of its memberships; with the product the
+    strengths' sum is the product of the memberships' sums. A plain function: the batched
+    loop compiles it as it is.
+    """
+    num_v = 0.0
+    num_w = 0.0
+    if product:
+        for a in range(n_de):
+            rows = table[de_sets[a]]
+            mu_i = de_mu[a]
+            for b in range(n_vt):
+                row = rows[vt_sets[b]]
+                mu_ij = mu_i * vt_mu[b]
+                for c in range(n_th):
+                    w = mu_ij * th_mu[c]
+                    cell = row[th_sets[c]]
+                    num_v += w * cell[0]
+                    num_w += w * cell[1]
+        den = total(de_mu, n_de) * total(vt_mu, n_vt) * total(th_mu, n_th)
+    else:
+        den = 0.0
+        for a in range(n_de):
+            rows = table[de_sets[a]]
+            mu_i = de_mu[a]
+            for b in range(n_vt):
+                row = rows[vt_sets[b]]
+                mu_j = vt_mu[b]
+                mu_ij = mu_i if mu_i < mu_j else mu_j
+                for c in range(n_th):
+                    mu_k = th_mu[c]
+                    w = mu_ij if mu_ij < mu_k else mu_k
+                    cell = row[th_sets[c]]
+                    num_v += w * cell[0]
+                    num_w += w * cell[1]
+                    den += w
+    if den <= 0.0:
+        return 0.0, 0.0
+    return num_v / den, num_w / den
 
 
 class PostureError(NamedTuple):
@@ -385,40 +458,13 @@ class FuzzyCompensator:
                 f"theta_e={theta_e!r}"
             )
         var_de, var_vt, var_th = self._vars
-        m_de = var_de.active(de)
-        m_vt = var_vt.active(vartheta_e)
-        m_th = var_th.active(theta_e)
-        table = self._table
-        num_v = 0.0
-        num_w = 0.0
-        if self._product:
-            for i, mu_i in m_de:
-                rows = table[i]
-                for j, mu_j in m_vt:
-                    row = rows[j]
-                    mu_ij = mu_i * mu_j
-                    for k, mu_k in m_th:
-                        w = mu_ij * mu_k
-                        cv, cw = row[k]
-                        num_v += w * cv
-                        num_w += w * cw
-            den = _total(m_de) * _total(m_vt) * _total(m_th)
-        else:
-            den = 0.0
-            for i, mu_i in m_de:
-                rows = table[i]
-                for j, mu_j in m_vt:
-                    row = rows[j]
-                    mu_ij = mu_i if mu_i < mu_j else mu_j
-                    for k, mu_k in m_th:
-                        w = mu_ij if mu_ij < mu_k else mu_k
-                        cv, cw = row[k]
-                        num_v += w * cv
-                        num_w += w * cw
-                        den += w
-        if den <= 0.0:
-            return 0.0, 0.0
-        return num_v / den, num_w / den
+        de_sets, de_mu = var_de.active(de)
+        vt_sets, vt_mu = var_vt.active(vartheta_e)
+        th_sets, th_mu = var_th.active(theta_e)
+        return rule_output(
+            self._product, de_sets, de_mu, len(de_sets), vt_sets, vt_mu, len(vt_sets),
+            th_sets, th_mu, len(th_sets), self._table,
+        )  # fmt: skip
 
     def compensate(
         self,

@@ -1,12 +1,13 @@
 """The compiled per-run loop of ``wmr_tracking.batch`` (numba, ``fastmath`` off).
 
-The laws that the cores write as plain functions of floats and tuples are compiled
-from the cores themselves: ``clip``, ``wrap``, ``distance``, ``posture_error`` (eq. 12),
-``kanayama``, ``pi_law``, ``rk4``, ``trapezoid`` and the FCMAC step (``fcmac_law`` with
+The laws that the cores write as plain functions of floats, tuples and sequences are
+compiled from the cores themselves: ``clip``, ``wrap``, ``distance``, ``posture_error``
+(eq. 12), the fuzzy rules' centre of gravity (``rule_output``, ``total``), ``kanayama``,
+``pi_law``, ``rk4``, ``trapezoid`` and the FCMAC step (``fcmac_law`` with
 ``receptive_fields``, eqs. 13-19, 24, 32-35; computed torque is the same law without
-adaptation). So the batched loop runs the scalar loop's code. Two parts still repeat,
-operation for operation, the pure-Python core they name: the fuzzy inference of
-``FuzzyCompensator.infer`` (its active sets and sums, on arrays here) and the metrics of
+adaptation). So the batched loop runs the scalar loop's code. Two parts are still the
+kernel's own: the lookup of each input's active sets (``_active``: the core's own piece
+tables, searched in arrays where the core uses ``bisect``) and the metrics of
 ``wmr_tracking.metrics``, streamed (``metrics_update``) so that no trajectory is kept.
 The compiled code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
 """
@@ -47,6 +48,8 @@ pi_law = njit(baselines.pi_law)
 rk4 = njit(dynamics.rk4)
 trapezoid = njit(compensator.trapezoid)
 posture_error = njit(compensator.posture_error)
+total = njit(compensator.total)
+rule_output = njit(compensator.rule_output)
 left_wheel_rate = njit(dynamics.left_wheel_rate)
 layer_exponents = njit(fcmac.layer_exponents)
 layer_fields = njit(fcmac.layer_fields)
@@ -105,15 +108,6 @@ A_LAT_MAX, A_V1_S, A_V1_C, A_V2_S, A_V2_C, A_PEAK1, A_PEAK2 = 6, 7, 8, 9, 10, 11
 A_CH1_S, A_CH1_C, A_CH2_S, A_CH2_C, A_TAU1, A_TAU2 = 13, 14, 15, 16, 17, 18
 A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
 N_ACC = 25
-
-
-@njit
-def plain_sum(values: Array, n: int) -> float:
-    """values[0] + … + values[n - 1], left to right (``compensator._total``'s order)."""
-    total = 0.0
-    for i in range(n):
-        total += values[i]
-    return total
 
 
 @njit
@@ -368,39 +362,9 @@ def _run_chunk(
             n_de = _active(fz, 0, de, *tabs, i_de, m_de)
             n_vt = _active(fz, 1, vt, *tabs, i_vt, m_vt)
             n_th = _active(fz, 2, theta_e, *tabs, i_th, m_th)
-            num_v = 0.0
-            num_w = 0.0
-            if product:
-                for ia in range(n_de):
-                    mu_i = m_de[ia]
-                    for ja in range(n_vt):
-                        mu_ij = mu_i * m_vt[ja]
-                        for ka in range(n_th):
-                            w = mu_ij * m_th[ka]
-                            cell = table[fz, i_de[ia], i_vt[ja], i_th[ka]]
-                            num_v += w * cell[0]
-                            num_w += w * cell[1]
-                den = plain_sum(m_de, n_de) * plain_sum(m_vt, n_vt) * plain_sum(m_th, n_th)
-            else:
-                den = 0.0
-                for ia in range(n_de):
-                    mu_i = m_de[ia]
-                    for ja in range(n_vt):
-                        mu_j = m_vt[ja]
-                        mu_ij = mu_i if mu_i < mu_j else mu_j
-                        for ka in range(n_th):
-                            mu_k = m_th[ka]
-                            w = mu_ij if mu_ij < mu_k else mu_k
-                            cell = table[fz, i_de[ia], i_vt[ja], i_th[ka]]
-                            num_v += w * cell[0]
-                            num_w += w * cell[1]
-                            den += w
-            if den <= 0.0:
-                ddv = 0.0
-                ddw = 0.0
-            else:
-                ddv = num_v / den
-                ddw = num_w / den
+            ddv, ddw = rule_output(
+                product, i_de, m_de, n_de, i_vt, m_vt, n_vt, i_th, m_th, n_th, table[fz]
+            )
             v_c = v_d + ddv
             w_c = w_d + ddw
         elif kin == KIN_KANAYAMA:
