@@ -13,8 +13,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from wmr_fuzzy import compensator
-from wmr_sim.dynamics import left_wheel_rate
-from wmr_tracking import batch
+from wmr_tracking import batch, metrics
 from wmr_tracking.batch import kernel
 from wmr_tracking.composition import Scenario
 from wmr_tracking.headless import run
@@ -213,12 +212,42 @@ def _series(
     )
 
 
-@settings(max_examples=150, deadline=None)
-@given(
-    n=st.integers(1, 60),
-    data=st.data(),
-)
-def test_streamed_metrics_equal_tracking_metrics(n: int, data: st.DataObject) -> None:
+def numpy_metrics(series: TrackingSeries) -> dict[str, Any]:
+    """The metrics' definitions, vectorized with numpy: an oracle for ``tracking_metrics``."""
+    t = series.t
+    dx, dy = series.x - series.x_d, series.y - series.y_d
+    error = np.hypot(dx, dy)
+    lateral = -np.sin(series.theta_d) * dx + np.cos(series.theta_d) * dy
+    above = np.flatnonzero(error >= CONVERGED_M)
+    if above.size == 0:
+        t_conv: float | None = float(t[0])
+    elif above[-1] == t.size - 1:
+        t_conv = None
+    else:
+        t_conv = float(t[above[-1] + 1])
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])
+    after = t >= t_conv if t_conv is not None else np.zeros_like(t, dtype=bool)
+    duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    chatter = float(np.abs(np.diff(series.tau1)).sum() + np.abs(np.diff(series.tau2)).sum())
+    return {
+        "converged": t_conv is not None,
+        "time_to_converge_s": t_conv,
+        "position_error_final_m": float(error[-1]),
+        "position_error_rms_m": float(np.sqrt(np.mean(error[half] ** 2))),
+        "position_error_max_m": float(error.max()),
+        "lateral_error_max_m": float(np.abs(lateral[after]).max()) if after.any() else None,
+        "velocity_error_rms": {
+            "dphi1_rad_s": float(np.sqrt(np.mean((series.dphi1_c - series.dphi1) ** 2))),
+            "dtheta_rad_s": float(np.sqrt(np.mean((series.w_c - series.dtheta) ** 2))),
+        },
+        "torque_peak_Nm": [float(np.abs(series.tau1).max()), float(np.abs(series.tau2).max())],
+        "torque_chatter_Nm_per_s": chatter / duration if duration > 0 else 0.0,
+        "fhat_final": [float(series.fhat1[-1]), float(series.fhat2[-1])],
+        "E_final": [float(series.E1[-1]), float(series.E2[-1])],
+    }
+
+
+def random_series(n: int, data: st.DataObject) -> TrackingSeries:
     near = st.floats(-0.08, 0.08, allow_nan=False)
     dx = data.draw(hnp.arrays(np.float64, n, elements=near))
     dy = data.draw(hnp.arrays(np.float64, n, elements=near))
@@ -226,16 +255,32 @@ def test_streamed_metrics_equal_tracking_metrics(n: int, data: st.DataObject) ->
     tau = data.draw(hnp.arrays(np.float64, (2, n), elements=st.floats(-100.0, 100.0)))
     period_ns = data.draw(st.sampled_from([1_000_000, 5_000_000, 10_000_000]))
     t = (np.arange(n, dtype=np.int64) * period_ns) / 1e9
-    series = _series(t, dx, dy, rest, tau)
-    err = np.hypot(dx, dy)
-    lateral = -np.sin(series.theta_d) * dx + np.cos(series.theta_d) * dy
-    dv1 = left_wheel_rate(series.v_c, series.w_c, series.a, series.b) - series.dphi1
+    return _series(t, dx, dy, rest, tau)
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(1, 60), data=st.data())
+def test_tracking_metrics_meet_their_definitions(n: int, data: st.DataObject) -> None:
+    series = random_series(n, data)
+    assert_equal_metrics(tracking_metrics(series), numpy_metrics(series), "random series")
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(1, 60), data=st.data())
+def test_the_compiled_metrics_are_tracking_metrics_to_the_bit(n: int, data: st.DataObject) -> None:
+    series = random_series(n, data)
+    pose = np.column_stack(
+        (series.x, series.y, series.x_d, series.y_d, np.sin(series.theta_d),
+         np.cos(series.theta_d))
+    )  # fmt: skip
+    dv1 = series.dphi1_c - series.dphi1
     dv2 = series.w_c - series.dtheta
-    acc = kernel.stream_arrays(t, err, lateral, tau[0], tau[1], dv1, dv2, CONVERGED_M)
-    acc[kernel.A_FHAT1 : kernel.A_EF2 + 1] = (rest[5, -1], rest[6, -1], rest[7, -1], rest[8, -1])
-    streamed = batch.finish_metrics(acc, lambda k: float(t[k]))
-    expected = tracking_metrics(series)
-    assert_equal_metrics(streamed, expected, "random series")
+    acc = kernel.stream_arrays(series.t, pose, series.tau1, series.tau2, dv1, dv2, CONVERGED_M)
+    acc[metrics.A_FHAT1 : metrics.A_EF2 + 1] = (
+        series.fhat1[-1], series.fhat2[-1], series.E1[-1], series.E2[-1],
+    )  # fmt: skip
+    times = series.t.tolist()
+    assert metrics.finish(acc, times.__getitem__) == tracking_metrics(series)
 
 
 PAIRS = {

@@ -33,9 +33,10 @@ from wmr_fcmac.controller import ROBUST_TERMS, Fcmac, FcmacConfig, field_constan
 from wmr_fuzzy.compensator import FuzzyCompensator, FuzzyConfig
 from wmr_planner.reference import PublishedPlan, RefPoint, published_plan
 from wmr_sim.dynamics import DisturbanceStream, RobotConfig, RobotModel, SimConfig
+from wmr_tracking import metrics
 from wmr_tracking.batch import kernel as K  # noqa: N812  (short: read dozens of times)
 from wmr_tracking.composition import Scenario
-from wmr_tracking.metrics import CONVERGED_M, run_results, tracking_metrics
+from wmr_tracking.metrics import CONVERGED_M, run_results
 from wmr_tracking.series import TrackingSeries
 
 __all__ = ["run_batch", "supports"]
@@ -188,48 +189,6 @@ def _identity(scenario: Scenario, steps: int, end_ns: int, wall_s: float) -> dic
     return run_results(scenario, series, steps=steps, end_ns=end_ns, wall_s=wall_s, saturated=0)
 
 
-_TRACKING_KEYS = tuple(tracking_metrics(_stand_in("keys", 1.0, 1.0)))
-
-
-def finish_metrics(acc: NDArray[np.float64], t_at: Callable[[int], float]) -> dict[str, Any]:
-    """``tracking_metrics`` from a streamed ``acc`` row; ``t_at(k)`` is the time of step k [s]."""
-    n = int(acc[K.A_COUNT])
-    last = int(acc[K.A_LAST_ABOVE])
-    if last < 0:
-        t_conv: float | None = t_at(0)
-    elif last == n - 1:
-        t_conv = None
-    else:
-        t_conv = t_at(last + 1)
-    duration = t_at(n - 1) - t_at(0) if n > 1 else 0.0
-    chatter = (acc[K.A_CH1_S] + acc[K.A_CH1_C]) + (acc[K.A_CH2_S] + acc[K.A_CH2_C])
-    half = (acc[K.A_HALF_S] + acc[K.A_HALF_C]) / acc[K.A_HALF_N]
-    v1 = (acc[K.A_V1_S] + acc[K.A_V1_C]) / n
-    v2 = (acc[K.A_V2_S] + acc[K.A_V2_C]) / n
-    out = {
-        "converged": t_conv is not None,
-        "time_to_converge_s": t_conv,
-        "position_error_final_m": float(acc[K.A_ERR_FINAL]),
-        "position_error_rms_m": float(np.sqrt(half)),
-        "position_error_max_m": float(acc[K.A_ERR_MAX]),
-        "lateral_error_max_m": float(acc[K.A_LAT_MAX]) if t_conv is not None else None,
-        "velocity_error_rms": {
-            "dphi1_rad_s": float(np.sqrt(v1)),
-            "dtheta_rad_s": float(np.sqrt(v2)),
-        },
-        "torque_peak_Nm": [float(acc[K.A_PEAK1]), float(acc[K.A_PEAK2])],
-        "torque_chatter_Nm_per_s": float(chatter / duration) if duration > 0 else 0.0,
-        "fhat_final": [float(acc[K.A_FHAT1]), float(acc[K.A_FHAT2])],
-        "E_final": [float(acc[K.A_EF1]), float(acc[K.A_EF2])],
-    }
-    if tuple(out) != _TRACKING_KEYS:
-        raise RuntimeError(
-            f"tracking_metrics has keys {list(_TRACKING_KEYS)}; the batched loop streams "
-            f"{list(out)}: teach wmr_tracking.batch the new ones"
-        )
-    return out
-
-
 def _grid_time(period_ns: int) -> Callable[[int], float]:
     """t_k = k · period [s], as the scalar loop's grid computes it."""
 
@@ -263,7 +222,7 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
     results = []
     for s, (steps, period_ns, acc) in zip(scenarios, done, strict=True):
         row = _identity(s, steps, steps * period_ns, wall / n)
-        row.update(finish_metrics(acc, _grid_time(period_ns)))
+        row.update(metrics.finish(acc, _grid_time(period_ns)))
         row["saturated_steps"] = int(acc[K.A_SATURATED])
         results.append(row)
     return results

@@ -5,10 +5,11 @@ compiled from the cores themselves: ``clip``, ``wrap``, ``distance``, ``posture_
 (eq. 12), the fuzzy rules' centre of gravity (``rule_output``, ``total``), ``kanayama``,
 ``pi_law``, ``rk4``, ``trapezoid`` and the FCMAC step (``fcmac_law`` with
 ``receptive_fields``, eqs. 13-19, 24, 32-35; computed torque is the same law without
-adaptation). So the batched loop runs the scalar loop's code. Two parts are still the
-kernel's own: the lookup of each input's active sets (``_active``: the core's own piece
-tables, searched in arrays where the core uses ``bisect``) and the metrics of
-``wmr_tracking.metrics``, streamed (``metrics_update``) so that no trajectory is kept.
+adaptation) and the metrics (``metrics_update`` of ``wmr_tracking.metrics``, which folds
+each run as it goes, so that no trajectory is kept). So the batched loop runs the scalar
+loop's code. One part is still the kernel's own: the lookup of each input's active fuzzy
+sets (``_active``: the core's own piece tables, searched in arrays where the core uses
+``bisect``).
 The compiled code is cached under a digest of ``SOURCES`` (``wmr_tracking.batch.jit``).
 """
 
@@ -27,13 +28,14 @@ from wmr_fcmac import controller as fcmac
 from wmr_fuzzy import compensator
 from wmr_fuzzy import kanayama as kanayama_law
 from wmr_sim import dynamics
+from wmr_tracking import metrics
 from wmr_tracking.batch.jit import keyed_njit
 
 SOURCES = (
     Path(__file__),
     *(
         Path(m.__file__ or "")
-        for m in (convert, compensator, kanayama_law, baselines, fcmac, dynamics)
+        for m in (convert, compensator, kanayama_law, baselines, fcmac, dynamics, metrics)
     ),
 )
 """This file and every core module it compiles laws from: the cache's key (``jit``)."""
@@ -59,6 +61,9 @@ weighted = njit(fcmac.weighted)
 leaky = njit(fcmac.leaky)
 field_inputs = njit(fcmac.field_inputs)
 fcmac_law = njit(fcmac.fcmac_law)
+neumaier = njit(metrics.neumaier)
+position_errors = njit(metrics.position_errors)
+metrics_update = njit(metrics.metrics_update)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -102,24 +107,11 @@ S_WF1, S_WF2 = 7, 19
 S_E1, S_E2, S_ETA1, S_ETA2, S_STARTED, S_I1, S_I2 = 31, 32, 33, 34, 35, 36, 37
 N_STATE = 38
 
-# Streamed metrics (``acc`` rows); (s, c) pairs are Neumaier sums.
-A_LAST_ABOVE, A_ERR_FINAL, A_ERR_MAX, A_HALF_S, A_HALF_C, A_HALF_N = 0, 1, 2, 3, 4, 5
-A_LAT_MAX, A_V1_S, A_V1_C, A_V2_S, A_V2_C, A_PEAK1, A_PEAK2 = 6, 7, 8, 9, 10, 11, 12
-A_CH1_S, A_CH1_C, A_CH2_S, A_CH2_C, A_TAU1, A_TAU2 = 13, 14, 15, 16, 17, 18
-A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
-N_ACC = 25
-
-
-@njit
-def _neumaier(acc: Array, i: int, x: float) -> None:
-    """Add ``x`` to the compensated sum (acc[i], acc[i + 1])."""
-    f = acc[i]
-    t = f + x
-    if abs(f) >= abs(x):
-        acc[i + 1] += (f - t) + x
-    else:
-        acc[i + 1] += (x - t) + f
-    acc[i] = t
+# Streamed metrics (``acc`` rows): wmr_tracking.metrics's accumulator.
+N_ACC = metrics.N_ACC
+A_LAST_ABOVE, A_LAT_MAX, A_COUNT = metrics.A_LAST_ABOVE, metrics.A_LAT_MAX, metrics.A_COUNT
+A_FHAT1, A_FHAT2, A_EF1, A_EF2 = metrics.A_FHAT1, metrics.A_FHAT2, metrics.A_EF1, metrics.A_EF2
+A_SATURATED = metrics.A_SATURATED
 
 
 @njit
@@ -168,77 +160,28 @@ def _active(
 
 
 @njit
-def metrics_update(
-    acc: Array,
-    k: int,
-    t_k: float,
-    err: float,
-    lateral: float,
-    tau1: float,
-    tau2: float,
-    dv1: float,
-    dv2: float,
-    half_t: float,
-    threshold: float,
-) -> None:
-    """Fold control step ``k`` (time ``t_k`` [s]) into the streamed metrics ``acc``.
-
-    ``err`` is the position error [m], ``lateral`` the cross-track error [m], ``dv1`` and
-    ``dv2`` the velocity errors φ̇1_c − φ̇1 and ω_c − θ̇ [rad/s]; steps at ``t_k >= half_t``
-    enter the rms. The lateral maximum restarts whenever the error reaches ``threshold``,
-    so at the end it covers the steps after the last such step.
-    """
-    if err >= threshold:
-        acc[A_LAST_ABOVE] = k
-        acc[A_LAT_MAX] = -1.0
-    else:
-        lat = abs(lateral)
-        if lat > acc[A_LAT_MAX]:
-            acc[A_LAT_MAX] = lat
-    acc[A_ERR_FINAL] = err
-    if k == 0 or err > acc[A_ERR_MAX]:
-        acc[A_ERR_MAX] = err
-    if t_k >= half_t:
-        _neumaier(acc, A_HALF_S, err * err)
-        acc[A_HALF_N] += 1.0
-    _neumaier(acc, A_V1_S, dv1 * dv1)
-    _neumaier(acc, A_V2_S, dv2 * dv2)
-    a1 = abs(tau1)
-    a2 = abs(tau2)
-    if k == 0:
-        acc[A_PEAK1] = a1
-        acc[A_PEAK2] = a2
-    else:
-        if a1 > acc[A_PEAK1]:
-            acc[A_PEAK1] = a1
-        if a2 > acc[A_PEAK2]:
-            acc[A_PEAK2] = a2
-        _neumaier(acc, A_CH1_S, abs(tau1 - acc[A_TAU1]))
-        _neumaier(acc, A_CH2_S, abs(tau2 - acc[A_TAU2]))
-    acc[A_TAU1] = tau1
-    acc[A_TAU2] = tau2
-    acc[A_COUNT] += 1.0
-
-
-@njit
 def stream_arrays(
     t: Array,
-    err: Array,
-    lateral: Array,
+    pose: Array,
     tau1: Array,
     tau2: Array,
     dv1: Array,
     dv2: Array,
     threshold: float,
 ) -> Array:
-    """``metrics_update`` over whole series (for tests): the ``acc`` row at the end."""
+    """``metrics_update`` over whole series (for tests): the ``acc`` row at the end.
+
+    ``pose`` rows are (x, y, x_d, y_d, sin θ_d, cos θ_d) at each step.
+    """
     acc = np.zeros(N_ACC)
     acc[A_LAST_ABOVE] = -1.0
     acc[A_LAT_MAX] = -1.0
     half_t = t[0] + 0.5 * (t[-1] - t[0])
     for k in range(t.size):
+        q = pose[k]
+        err, lateral = position_errors(q[0], q[1], q[2], q[3], q[4], q[5])
         metrics_update(
-            acc, k, t[k], err[k], lateral[k], tau1[k], tau2[k], dv1[k], dv2[k], half_t, threshold
+            acc, k, t[k], err, lateral, tau1[k], tau2[k], dv1[k], dv2[k], half_t, threshold
         )
     return acc
 
@@ -346,11 +289,8 @@ def _run_chunk(
         x_d, y_d, theta_d, v_d, w_d, dv_d, dw_d, s_d, sin_d, cos_d = (
             rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9],
         )  # fmt: skip
-        # metrics of the pose at t_k (the series' x - x_d, y - y_d)
-        mx = x - x_d
-        my = y - y_d
-        err = math.hypot(mx, my)
-        lateral = -sin_d * mx + cos_d * my
+        # metrics of the pose at t_k
+        err, lateral = position_errors(x, y, x_d, y_d, sin_d, cos_d)
         # posture error, eq. 12
         x_e, y_e, theta_e, de, vt = posture_error(x, y, th, x_d, y_d, theta_d)
         # kinematic level: u_c
