@@ -31,7 +31,11 @@ def scalar(scenario: Scenario, t_end: float) -> dict[str, Any]:
     return run_metrics(run(scenario, t_end))
 
 
-def assert_equal_metrics(batched: dict[str, Any], scalar_: dict[str, Any], name: str) -> None:
+def assert_equal_metrics(
+    batched: dict[str, Any], scalar_: dict[str, Any], name: str, tol: float = 0.0
+) -> None:
+    """Equal metrics: the same keys and values; floats within ``tol`` (the batched loop
+    runs the scalar loop's code, so by default to the bit)."""
     assert list(batched) == list(scalar_), name
     flat_b, flat_s = flatten(batched), flatten(scalar_)
     assert list(flat_b) == list(flat_s), name
@@ -41,7 +45,7 @@ def assert_equal_metrics(batched: dict[str, Any], scalar_: dict[str, Any], name:
             assert isinstance(got, float) and got > 0.0
         elif isinstance(expected, float) and not isinstance(expected, bool):
             assert isinstance(got, float), (name, key, got)
-            assert abs(got - expected) <= TOL, (name, key, got, expected)
+            assert abs(got - expected) <= tol, (name, key, got, expected)
         else:
             assert got == expected and type(got) is type(expected), (name, key, got, expected)
 
@@ -262,7 +266,7 @@ def random_series(n: int, data: st.DataObject) -> TrackingSeries:
 @given(n=st.integers(1, 60), data=st.data())
 def test_tracking_metrics_meet_their_definitions(n: int, data: st.DataObject) -> None:
     series = random_series(n, data)
-    assert_equal_metrics(tracking_metrics(series), numpy_metrics(series), "random series")
+    assert_equal_metrics(tracking_metrics(series), numpy_metrics(series), "random series", TOL)
 
 
 @settings(max_examples=150, deadline=None)

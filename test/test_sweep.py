@@ -253,8 +253,9 @@ def test_sequential_workers_and_dask_write_the_same_rows_as_the_runner_alone(
 ) -> None:
     from distributed import LocalCluster
 
-    # the scalar engine: the runner's own loop (the batched one agrees to ~1e-13, not ==)
+    # the scalar engine: the runner's own loop; the batched one runs the same code
     assert _sweep(tmp_path, ["--workers", "1", "--engine", "scalar"], out="seq") == 0
+    assert _sweep(tmp_path, ["--engine", "batched"], out="batched") == 0
     assert (
         _sweep(tmp_path, ["--workers", "2", "--chunk-size", "1", "--engine", "scalar"], out="pool")
         == 0
@@ -268,6 +269,7 @@ def test_sequential_workers_and_dask_write_the_same_rows_as_the_runner_alone(
     text = (tmp_path / "seq/results.csv").read_text()
     assert (tmp_path / "pool/results.csv").read_text() == text
     assert (tmp_path / "dask/results.csv").read_text() == text
+    assert (tmp_path / "batched/results.csv").read_text() == text
 
     rows = _rows(tmp_path / "seq/results.csv")
     keys = ["sim.disturbance_seed", "sim.initial_pose.0"]
