@@ -572,7 +572,7 @@ class Fcmac:
             i, j = divmod(idx, 2)
             k = -dt * cfg.gamma_g[i] * epb[i] * tau[j]
             d = 1.0 - dt * cfg.sigma_g[i]
-            rows.append(tuple([max(-bound, min(bound, d * w + k * p)) for w, p in zip(w_row, phi)]))  # noqa: B905
+            rows.append(tuple([clip(d * w + k * p, bound) for w, p in zip(w_row, phi)]))  # noqa: B905
         return tuple(rows)
 
     def initial_state(self) -> FcmacState:

@@ -241,9 +241,7 @@ def _simulate(
     p = np.zeros(n, dtype=K.PARAM_DTYPE)
     lay = np.zeros((n, K.N_LAYER_PARAMS))
     state = np.zeros((n, K.N_STATE))
-    acc = np.zeros((n, K.N_ACC))
-    acc[:, K.A_LAST_ABOVE] = -1.0
-    acc[:, K.A_LAT_MAX] = -1.0
+    acc = np.tile(metrics.new_accumulator(), (n, 1))
     steps_of: list[int] = []
     for r, s in enumerate(scenarios):
         key = repr(s.planner)
