@@ -19,7 +19,7 @@ import shutil
 import types
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numba
 from numba.core import config as numba_config
@@ -64,19 +64,29 @@ def cache_dir(sources: Sequence[Path]) -> Path:
     return here
 
 
-def keyed_njit(sources: Sequence[Path], *, parallel: bool = False) -> Callable[[F], F]:
+class Decorator(Protocol):
+    """What ``keyed_njit`` returns: ``decorate(func, inline="never")``."""
+
+    def __call__(self, func: F, *, inline: str = "never") -> F:
+        """``func`` compiled; ``inline="always"`` inlines it into compiled callers."""
+        ...
+
+
+def keyed_njit(sources: Sequence[Path], *, parallel: bool = False) -> Decorator:
     """``numba.njit(cache=True, parallel=parallel)`` with its cache in ``cache_dir(sources)``.
 
     A function that calls another plain function this decorator compiled before (a law
     calling a law, as ``pi_law`` calls ``clip``) is compiled with that name bound to
-    the compiled one; the plain function and its module are left as they are. numba
+    the compiled one; the plain function and its module are left as they are.
+    ``decorate(func, inline="always")`` has numba inline ``func`` into its compiled
+    callers (numba's ``inline`` option). numba
     fixes a function's cache location when it is decorated, so the setting is made for
     the decoration only and numba's own configuration is left as it was.
     """
     where = str(cache_dir(sources))
     compiled_by_plain: dict[Callable[..., Any], Callable[..., Any]] = {}
 
-    def decorate(func: F) -> F:
+    def decorate(func: F, *, inline: str = "never") -> F:
         bound = {
             name: compiled_by_plain[value]
             for name in func.__code__.co_names
@@ -94,7 +104,7 @@ def keyed_njit(sources: Sequence[Path], *, parallel: bool = False) -> Callable[[
         previous = numba_config.CACHE_DIR
         numba_config.CACHE_DIR = where
         try:
-            compiled: F = numba.njit(cache=True, parallel=parallel)(target)
+            compiled: F = numba.njit(cache=True, parallel=parallel, inline=inline)(target)
         finally:
             numba_config.CACHE_DIR = previous
         compiled_by_plain[func] = compiled

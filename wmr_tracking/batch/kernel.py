@@ -41,29 +41,34 @@ SOURCES = (
 """This file and every core module it compiles laws from: the cache's key (``jit``)."""
 
 njit = keyed_njit(SOURCES)
-# The cores' laws, compiled: the same code the scalar loop runs in Python.
-clip = njit(convert.clip)
-distance = njit(convert.distance)
+# The cores' laws, compiled: the same code the scalar loop runs in Python. The small ones
+# are inlined into their callers (numba's inline="always"): called, each passes its
+# floats and tuples through memory at every step, and the kernel ran about 8 % slower
+# than f00bd4f's, whose loop wrote them out by hand. The large ones (fcmac_law,
+# receptive_fields, rk4) stay calls: inlined as well, the kernel ran at 0.62 of it
+# (docs/performance.md).
+clip = njit(convert.clip, inline="always")
+distance = njit(convert.distance, inline="always")
 wrap = njit(convert.wrap_angle)
-kanayama = njit(kanayama_law.kanayama)
-pi_law = njit(baselines.pi_law)
+kanayama = njit(kanayama_law.kanayama, inline="always")
+pi_law = njit(baselines.pi_law, inline="always")
 rk4 = njit(dynamics.rk4)
-trapezoid = njit(compensator.trapezoid)
-posture_error = njit(compensator.posture_error)
-total = njit(compensator.total)
-rule_output = njit(compensator.rule_output)
-left_wheel_rate = njit(dynamics.left_wheel_rate)
+trapezoid = njit(compensator.trapezoid, inline="always")
+posture_error = njit(compensator.posture_error, inline="always")
+total = njit(compensator.total, inline="always")
+rule_output = njit(compensator.rule_output, inline="always")
+left_wheel_rate = njit(dynamics.left_wheel_rate, inline="always")
 layer_exponents = njit(fcmac.layer_exponents)
 layer_fields = njit(fcmac.layer_fields)
 receptive_fields_log = njit(fcmac.receptive_fields_log)
 receptive_fields = njit(fcmac.receptive_fields)
 weighted = njit(fcmac.weighted)
 leaky = njit(fcmac.leaky)
-field_inputs = njit(fcmac.field_inputs)
+field_inputs = njit(fcmac.field_inputs, inline="always")
 fcmac_law = njit(fcmac.fcmac_law)
-neumaier = njit(metrics.neumaier)
-position_errors = njit(metrics.position_errors)
-metrics_update = njit(metrics.metrics_update)
+neumaier = njit(metrics.neumaier, inline="always")
+position_errors = njit(metrics.position_errors, inline="always")
+metrics_update = njit(metrics.metrics_update, inline="always")
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
