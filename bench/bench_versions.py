@@ -13,13 +13,12 @@ that alternates round by round:
 A process measures K times and keeps its best, which drops the runs another job on the
 machine interrupted. Two things make single comparisons meaningless here, and the
 script is built against them: the speed of this virtual machine drifts by tens of
-percent within minutes, and a process runs at one of two speeds, about 35 % apart,
-for its whole life (two processes of the same code, side by side; a yardstick loop in
-the same process does not follow it, so it is not the CPU's clock). So it compares the
+percent within minutes, and two processes of the same code, side by side, can run up
+to 35-40 % apart for their whole lives (a yardstick loop in the same process does not
+follow it, so it is not the CPU's clock). So it compares the
 versions round by round (a pair measured back to back) over many fresh processes, and
 prints the geometric mean of the rounds' ratios (this tree / base) with its 95 %
-confidence interval, over all rounds and over the rounds whose two processes ran at the
-same speed (the rates split at the widest gap between them, when it exceeds 15 %). The
+confidence interval. The
 yardstick is the scalar loop itself (``bench/bench_core.py``'s measure), which is what a
 reader on another machine can scale by.
 """
@@ -35,7 +34,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-from itertools import pairwise
 from pathlib import Path
 
 from scipy import stats
@@ -114,15 +112,6 @@ def ratio_summary(ratios: list[float]) -> str:
     return f"{math.exp(mean):.3f} (95 % CI {math.exp(mean - half):.3f}-{math.exp(mean + half):.3f})"
 
 
-def speed_split(values: list[float]) -> float:
-    """The rate between the machine's two speeds: the middle of the widest gap between
-    the sorted rates when it exceeds 15 %, else 0 (one speed only)."""
-    ordered = sorted(values)
-    gaps = [(b / a, math.sqrt(a * b)) for a, b in pairwise(ordered)]
-    widest = max(gaps, default=(1.0, 0.0))
-    return widest[1] if widest[0] > 1.15 else 0.0
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--base", default="f00bd4f", help="the earlier commit")
@@ -172,13 +161,6 @@ def main() -> int:
               f"{statistics.median(new_all):,.0f} (this tree); this tree / base, round by "
               f"round: {ratio_summary(paired)}; {sum(q >= 1.0 for q in paired)} of "
               f"{len(paired)} rounds at least 1")  # fmt: skip
-        split = speed_split(old_all + new_all)
-        if split:
-            same = [n / o for n, o in zip(new_all, old_all, strict=True)
-                    if (n > split) == (o > split)]  # fmt: skip
-            print(f"  {key}, the rounds whose two processes ran at the same of the machine's "
-                  f"two speeds (split at {split:,.0f}): {len(same)} of {len(paired)}, "
-                  f"{ratio_summary(same) if same else '-'}")  # fmt: skip
     return 0
 
 
