@@ -1,7 +1,7 @@
 """foxglove_bridge reads a topic only while a client subscribes to its channel.
 
-In-process: a node publishes /cmd_vel and /odom, ``serve`` runs the bridge in a thread
-(its SDK server on a free port), and a client of the protocol's own
+In-process: a node publishes /cmd_vel (or /joint_states) and /odom, ``serve`` runs the
+bridge in a thread (its SDK server on a free port), and a client of the protocol's own
 (``test/foxglove_client.py``) subscribes and unsubscribes. What is asserted is what the ROS
 graph shows: whether foxglove_bridge is among the readers of each topic.
 """
@@ -21,6 +21,7 @@ from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.node import Node
 from rosgraph import fresh_domain
+from sensor_msgs.msg import JointState
 
 from wmr_common.config import load_component
 from wmr_ros.qos import STATE_QOS
@@ -43,14 +44,20 @@ def wait(what: str, ready: Callable[[], bool], tick: Callable[[], None], timeout
         tick()
 
 
-def test_a_topic_is_read_only_while_a_client_subscribes_to_it() -> None:
+@pytest.mark.parametrize(
+    ("topic", "msg_type"), [("/cmd_vel", TwistStamped), ("/joint_states", JointState)]
+)
+def test_a_topic_is_read_only_while_a_client_subscribes_to_it(
+    topic: str, msg_type: type[TwistStamped] | type[JointState]
+) -> None:
+    """/joint_states too: the sim publishes it at every step, and the 3D view needs it not."""
     context = Context()
     rclpy.init(context=context, domain_id=fresh_domain())
     stop = threading.Event()
     ports: Queue[int] = Queue()
     errors: list[BaseException] = []
     talker = rclpy.create_node("talker", context=context)
-    cmd = talker.create_publisher(TwistStamped, "/cmd_vel", STATE_QOS)
+    cmd = talker.create_publisher(msg_type, topic, STATE_QOS)
     odom = talker.create_publisher(Odometry, "/odom", STATE_QOS)
     config = load_bridge_config({"port": 0, "discovery_period": 0.1})
     robot = load_component(RobotConfig, "robot")
@@ -67,29 +74,29 @@ def test_a_topic_is_read_only_while_a_client_subscribes_to_it() -> None:
     bridge = node_names.BRIDGE
 
     def tick() -> None:
-        cmd.publish(TwistStamped())
+        cmd.publish(msg_type())
         odom.publish(Odometry())
         client.pump(lambda: False, 0.02)
 
     try:
         client.connect(timeout=30.0)
-        wait("/cmd_vel advertised", lambda: any(
-            c.topic == "/cmd_vel" for c in client.channels.values()), tick, 60.0)  # fmt: skip
+        wait(f"{topic} advertised", lambda: any(
+            c.topic == topic for c in client.channels.values()), tick, 60.0)  # fmt: skip
         # /odom is read from the start (the 3D view is drawn from it)
         wait("the bridge reading /odom", lambda: bridge in readers(talker, "/odom"), tick, 60.0)
         deadline = time.monotonic() + 1.0
         while time.monotonic() < deadline:
             tick()
-        assert bridge not in readers(talker, "/cmd_vel"), "read with no client subscribed"
-        channel = client.channel("/cmd_vel").id
+        assert bridge not in readers(talker, topic), "read with no client subscribed"
+        channel = client.channel(topic).id
         client.subscribe([channel])
-        wait("the bridge reading /cmd_vel", lambda: bridge in readers(talker, "/cmd_vel"),
+        wait(f"the bridge reading {topic}", lambda: bridge in readers(talker, topic),
              tick, 60.0)  # fmt: skip
-        wait("a /cmd_vel message at the client", lambda: bool(client.received.get("/cmd_vel")),
+        wait(f"a {topic} message at the client", lambda: bool(client.received.get(topic)),
              tick, 60.0)  # fmt: skip
         client.unsubscribe([channel])
-        wait("the bridge no longer reading /cmd_vel",
-             lambda: bridge not in readers(talker, "/cmd_vel"), tick, 60.0)  # fmt: skip
+        wait(f"the bridge no longer reading {topic}",
+             lambda: bridge not in readers(talker, topic), tick, 60.0)  # fmt: skip
         assert bridge in readers(talker, "/odom")
     finally:
         stop.set()

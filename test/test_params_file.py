@@ -105,8 +105,9 @@ def test_the_values_are_the_launchers_and_typed_as_declared(tmp_path: Path) -> N
     assert launcher["wait_for_nodes"] == "wmr_observer" and "wait_for_nodes" in sim
     assert sim["wait_for_nodes"] == ""  # by hand: nothing named
     with_all = node_parameters("sim_node", "fig9_a", 1.0, "lockstep", recording=True, bridge=True)
-    assert with_all["wait_for_nodes"] == "wmr_observer,bag_recorder,foxglove_bridge"
-    assert with_all["wait_for_subscribers"] == [5.0, 4.0]
+    assert with_all["wait_for_nodes"] == "wmr_observer,bag_recorder"
+    # the bridge reads odom only (joint_states while a client shows it): counted on odom
+    assert with_all["wait_for_subscribers"] == [5.0, 3.0]
     assert sim["use_sim_time"] is False
     assert all(doc[n]["ros__parameters"]["use_sim_time"] is True for n in doc if n != "sim_node")
     # doubles stay doubles and integers integers, as each node declares them

@@ -60,7 +60,7 @@ class SimNodeOptions:
     wait_for_nodes: str = spec(
         "comma-separated names of nodes that must read both odom and joint_states before the "
         "first state, beside the counts of wait_for_subscribers (the launcher names its "
-        "observer, its recorder and foxglove_bridge, so another reader cannot stand in)"
+        "observer and its recorder, so another reader cannot stand in)"
     )
     startup_retry: float = spec(
         "wall time between re-publications of the first state", "s", low=1e-3, high=60.0

@@ -60,9 +60,9 @@ from wmr_tracking.foxglove_scene import (
 ODOM_TOPIC = "/odom"
 PLAN_TOPIC = "/plan"
 SIM_CONFIG_TOPIC = "/wmr/node_config/sim_node"
-EAGER_TOPICS = frozenset({ODOM_TOPIC, PLAN_TOPIC, SIM_CONFIG_TOPIC, "/joint_states"})
-"""Read from the start, client or not: what the 3D view is drawn from, and /joint_states
-(the sim waits for the bridge to read it and /odom before its first state)."""
+EAGER_TOPICS = frozenset({ODOM_TOPIC, PLAN_TOPIC, SIM_CONFIG_TOPIC})
+"""Read from the start, client or not: what the 3D view is drawn from (the sim waits for
+the bridge's reader of /odom before its first state)."""
 LATCHED_DEPTH = 1
 STREAM_DEPTH_ALL = 1000
 """Depth of a best-effort subscription when every message is forwarded [messages]."""

@@ -126,17 +126,17 @@ def node_parameters(
 ) -> dict[str, Any]:
     """The parameters the launcher gives ``node``.
 
-    The sim waits for the observer (and the recorder, and foxglove_bridge) too, on odom
-    and joint_states, by count and by name: a reader the launcher did not start (a
-    user's ``ros2 topic echo /odom``) made the count without the observer, which then
-    missed 171 of 2,000 steps in one of four runs.
+    The sim waits for the observer (and the recorder) too, on odom and joint_states, by
+    count and by name: a reader the launcher did not start (a user's ``ros2 topic echo
+    /odom``) made the count without the observer, which then missed 171 of 2,000 steps in
+    one of four runs. foxglove_bridge always reads odom and nothing else the sim
+    publishes at every step, so it is one more reader of odom, counted.
     """
-    named = [
-        OBSERVER_NODE, *([RECORDER_NODE] if recording else []), *([BRIDGE_NODE] if bridge else [])
-    ]  # fmt: skip
+    named = [OBSERVER_NODE, *([RECORDER_NODE] if recording else [])]
     return given_parameters(
         node, scenario_path, t_end, mode, extra_readers=len(named),
         recorder_window=RECORDER_WINDOW if recording else 0, readers_by_name=named,
+        extra_odom_readers=1 if bridge else 0,
     )  # fmt: skip
 
 

@@ -55,6 +55,7 @@ def given_parameters(
     extra_readers: int = 0,
     recorder_window: int = 0,
     readers_by_name: Sequence[str] = (),
+    extra_odom_readers: int = 0,
 ) -> dict[str, Any]:
     """What a launch gives ``node`` besides its scenario's values (the launcher's, too).
 
@@ -62,11 +63,14 @@ def given_parameters(
     launcher's observer, a recorder) that the sim waits for before its first state;
     ``readers_by_name`` the nodes among them that the sim waits for by name
     (``wait_for_nodes``), so that another reader (a user's ``ros2 topic echo``) does not
-    stand in for one of them.
+    stand in for one of them; ``extra_odom_readers`` readers of odom alone (foxglove_bridge).
     """
     params: dict[str, Any] = {"scenario": scenario}
     if node == "sim_node":
-        wait = [float(NODE_READERS[0] + extra_readers), float(NODE_READERS[1] + extra_readers)]
+        wait = [
+            float(NODE_READERS[0] + extra_readers + extra_odom_readers),
+            float(NODE_READERS[1] + extra_readers),
+        ]
         params.update(t_end=t_end, mode=mode, wait_for_subscribers=wait)
         if readers_by_name:
             params["wait_for_nodes"] = ",".join(readers_by_name)
