@@ -279,7 +279,8 @@ def test_the_compiled_metrics_are_tracking_metrics_to_the_bit(n: int, data: st.D
     )  # fmt: skip
     dv1 = series.dphi1_c - series.dphi1
     dv2 = series.w_c - series.dtheta
-    acc = kernel.stream_arrays(series.t, pose, series.tau1, series.tau2, dv1, dv2, CONVERGED_M)
+    acc = np.array(metrics.new_accumulator())
+    kernel.stream_arrays(acc, series.t, pose, series.tau1, series.tau2, dv1, dv2, CONVERGED_M)
     acc[metrics.A_FHAT1 : metrics.A_EF2 + 1] = (
         series.fhat1[-1], series.fhat2[-1], series.E1[-1], series.E2[-1],
     )  # fmt: skip

@@ -56,6 +56,11 @@ A_FHAT1, A_FHAT2, A_EF1, A_EF2, A_SATURATED, A_COUNT = 19, 20, 21, 22, 23, 24
 N_ACC = 25
 
 
+def rms_window_start(t_first: float, t_last: float) -> float:
+    """The time [s] from which steps enter the position error's rms: the run's second half."""
+    return t_first + 0.5 * (t_last - t_first)
+
+
 def new_accumulator() -> list[float]:
     """An empty accumulator: no step folded in yet."""
     acc = [0.0] * N_ACC
@@ -172,7 +177,7 @@ def tracking_metrics(series: TrackingSeries) -> dict[str, Any]:
     t = series.t
     n = t.size
     acc = new_accumulator()
-    half_t = float(t[0] + 0.5 * (t[-1] - t[0]))
+    half_t = rms_window_start(float(t[0]), float(t[-1]))
     columns = (
         t, series.x, series.y, series.x_d, series.y_d, np.sin(series.theta_d),
         np.cos(series.theta_d), series.tau1, series.tau2, series.dphi1_c - series.dphi1,

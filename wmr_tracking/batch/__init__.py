@@ -168,7 +168,7 @@ def _params(scenario: Scenario, steps: int, period_ns: int) -> dict[str, float]:
         "delta_f2": sim.delta_f[1],
         "amplitude": sim.disturbance_amplitude,
         "threshold": CONVERGED_M,
-        "half_t": 0.0 + 0.5 * (t_last - 0.0),
+        "half_t": metrics.rms_window_start(0.0, t_last),
     }
     # the model's own coefficients for the plant (FCMAC's Ḡ = G, −f̄ are the c_* and nf*)
     for name in ("a", "b", "g21", "g22", "g41", "g42"):
@@ -223,7 +223,7 @@ def run_batch(scenarios: Sequence[Scenario], t_end: float | None = None) -> list
     for s, (steps, period_ns, acc) in zip(scenarios, done, strict=True):
         row = _identity(s, steps, steps * period_ns, wall / n)
         row.update(metrics.finish(acc, _grid_time(period_ns)))
-        row["saturated_steps"] = int(acc[K.A_SATURATED])
+        row["saturated_steps"] = int(acc[metrics.A_SATURATED])
         results.append(row)
     return results
 

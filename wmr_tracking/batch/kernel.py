@@ -69,6 +69,7 @@ fcmac_law = njit(fcmac.fcmac_law)
 neumaier = njit(metrics.neumaier, inline="always")
 position_errors = njit(metrics.position_errors, inline="always")
 metrics_update = njit(metrics.metrics_update, inline="always")
+rms_window_start = njit(metrics.rms_window_start)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -112,11 +113,7 @@ S_WF1, S_WF2 = 7, 19
 S_E1, S_E2, S_ETA1, S_ETA2, S_STARTED, S_I1, S_I2 = 31, 32, 33, 34, 35, 36, 37
 N_STATE = 38
 
-# Streamed metrics (``acc`` rows): wmr_tracking.metrics's accumulator.
-N_ACC = metrics.N_ACC
-A_LAST_ABOVE, A_LAT_MAX, A_COUNT = metrics.A_LAST_ABOVE, metrics.A_LAT_MAX, metrics.A_COUNT
-A_FHAT1, A_FHAT2, A_EF1, A_EF2 = metrics.A_FHAT1, metrics.A_FHAT2, metrics.A_EF1, metrics.A_EF2
-A_SATURATED = metrics.A_SATURATED
+# Streamed metrics (``acc`` rows): wmr_tracking.metrics's accumulator (``metrics.A_*``).
 
 
 @njit
@@ -166,6 +163,7 @@ def _active(
 
 @njit
 def stream_arrays(
+    acc: Array,
     t: Array,
     pose: Array,
     tau1: Array,
@@ -173,22 +171,18 @@ def stream_arrays(
     dv1: Array,
     dv2: Array,
     threshold: float,
-) -> Array:
-    """``metrics_update`` over whole series (for tests): the ``acc`` row at the end.
+) -> None:
+    """``metrics_update`` over whole series into ``acc`` (``metrics.new_accumulator``; tests).
 
     ``pose`` rows are (x, y, x_d, y_d, sin θ_d, cos θ_d) at each step.
     """
-    acc = np.zeros(N_ACC)
-    acc[A_LAST_ABOVE] = -1.0
-    acc[A_LAT_MAX] = -1.0
-    half_t = t[0] + 0.5 * (t[-1] - t[0])
+    half_t = rms_window_start(t[0], t[-1])
     for k in range(t.size):
         q = pose[k]
         err, lateral = position_errors(q[0], q[1], q[2], q[3], q[4], q[5])
         metrics_update(
             acc, k, t[k], err, lateral, tau1[k], tau2[k], dv1[k], dv2[k], half_t, threshold
         )
-    return acc
 
 
 @njit
@@ -344,14 +338,14 @@ def _run_chunk(
         t_k = float(k * period_ns) / 1e9
         metrics_update(
             ac, k, t_k, err, lateral, tau1, tau2,
-            (v_c - b * w_c) / a - w1, w_c - w2, half_t, threshold,
+            left_wheel_rate(v_c, w_c, a, b) - w1, w_c - w2, half_t, threshold,
         )  # fmt: skip
-        ac[A_FHAT1] = fhat1
-        ac[A_FHAT2] = fhat2
-        ac[A_EF1] = E[0]
-        ac[A_EF2] = E[1]
+        ac[metrics.A_FHAT1] = fhat1
+        ac[metrics.A_FHAT2] = fhat2
+        ac[metrics.A_EF1] = E[0]
+        ac[metrics.A_EF2] = E[1]
         if saturated:
-            ac[A_SATURATED] += 1.0
+            ac[metrics.A_SATURATED] += 1.0
         # plant: RK4 over dt with τ and Δf + d held (Integrator.step)
         if disturbed:
             o1 = delta_f1 + amplitude * draws[r, k - k0, 0]
