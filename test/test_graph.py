@@ -333,6 +333,9 @@ def test_fcmac_killed_and_restarted_reconverges(probe: Probe, tmp_path: Path) ->
             f"sim time {t_end} s",
         )
         probe.spin_until(lambda: plan.reference is not None, 60.0, "the plan")
+        # the sim logs its end after its last state goes out: wait for the line too
+        # (on a fresh clone's full run it was not yet written when the last state arrived)
+        sim.wait_for_output("reached t_end", 60.0)
         sim_log = sim.output()
         assert restarted.popen.poll() is None, restarted.output()
 
